@@ -1,0 +1,48 @@
+"""Shared tiny fixtures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from switch_app import paths
+from switch_app.motion.clip import MotionClip
+from switch_app.motion.kinematics import clip_from_qpos
+from switch_app.robot import g1
+
+
+def _requires_shared_motions() -> None:
+    if not paths.SHARED_MOTIONS_DIR.exists():
+        pytest.skip(
+            f"real G1 clips not found at {paths.SHARED_MOTIONS_DIR} "
+            "(they live in ../shared/motions beside the clone; a user's fresh clone has none)"
+        )
+
+
+@pytest.fixture
+def shared_motions():
+    """Path to ../shared/motions, or skip with a clear reason when it is absent."""
+    _requires_shared_motions()
+    return paths.SHARED_MOTIONS_DIR
+
+
+@pytest.fixture(scope="session")
+def model():
+    return g1.load_model()
+
+
+def make_synthetic_clip(name: str = "synthetic", frames: int = 20, phase: float = 0.0) -> MotionClip:
+    """A 20-frame clip: default pose with a slow sinusoid on the arms, standing on the floor."""
+    q0 = g1.default_qpos()
+    t = np.arange(frames) / 50.0
+    jp = np.tile(q0[7:], (frames, 1))
+    jp[:, 15] += 0.3 * np.sin(2 * np.pi * 0.5 * t + phase)  # left shoulder pitch
+    jp[:, 22] += 0.3 * np.sin(2 * np.pi * 0.5 * t + phase)  # right shoulder pitch
+    root = np.tile(q0[:3], (frames, 1))
+    quat = np.tile(q0[3:7], (frames, 1))
+    return clip_from_qpos(name, 50.0, root, quat, jp)
+
+
+@pytest.fixture
+def synthetic_clip() -> MotionClip:
+    return make_synthetic_clip()
