@@ -1,0 +1,260 @@
+"""TrackingEnv: N G1 simulations stepped in C by mujoco.rollout (layer: sim).
+
+One ``step`` = one 50 Hz policy step: PD targets for all envs go to ``mujoco.rollout`` (a C
+thread pool, GIL released), which returns the full physics state and the sensors after
+``decimation`` physics steps. Observations, rewards, terminations and resets are numpy over
+all envs. Targets come only from a ``ReferenceSource``; the env knows no graph or scheduler.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_rotate
+from switch_app.reference.source import ReferenceSource
+from switch_app.robot import g1
+from switch_app.sim import observations as obs_terms
+from switch_app.sim.model import SensorLayout, build_env_model
+from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
+from switch_app.sim.state import RobotState, to_local
+
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_CTRL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+
+
+@dataclass(frozen=True)
+class TerminationCfg:
+    """Failure checks; ``body_pos_threshold`` is tightened by the termination curriculum."""
+
+    body_pos_threshold: float = 0.5
+    """Mean keypoint position error (heading frame) that ends an episode, m."""
+    root_height_threshold: float = 0.3
+    """|root z - reference root z| that ends an episode (a fall), m."""
+
+
+@dataclass(frozen=True)
+class EnvCfg:
+    """Tracking environment settings."""
+
+    num_envs: int = 64
+    timestep: float = 0.01
+    """Physics dt, s (0.01 x 2 measured stable; 0.005 x 4 is the field's default)."""
+    decimation: int = 2
+    """Physics steps per policy step."""
+    nthread: int = 1
+    """Threads for mujoco.rollout."""
+    action_mode: str = "residual"
+    """``residual``: target = reference joint pos + scale * a; ``default``: default pose + scale * a."""
+    max_episode_s: float = 10.0
+    obs: obs_terms.ObsCfg = field(default_factory=obs_terms.ObsCfg)
+    reward: RewardCfg = field(default_factory=RewardCfg)
+    termination: TerminationCfg = field(default_factory=TerminationCfg)
+    soft_limit_factor: float = 0.9
+    """Fraction of joint, velocity and torque ranges that counts as within limits."""
+    init_noise: float = 0.0
+    """Std of joint-position noise at reset, rad."""
+    seed: int = 0
+
+    @property
+    def dt(self) -> float:
+        """Policy step, s."""
+        return self.timestep * self.decimation
+
+
+class TrackingEnv:
+    """Batched whole-body tracking env (numpy in, numpy out)."""
+
+    def __init__(self, cfg: EnvCfg, source: ReferenceSource):
+        if source.num_envs != cfg.num_envs:
+            raise ValueError(f"source has {source.num_envs} envs, EnvCfg.num_envs={cfg.num_envs}")
+        self.cfg, self.source = cfg, source
+        self.robot_cfg = g1.robot_cfg()
+        self.model, self.sensors = build_env_model(self.robot_cfg, cfg.timestep)
+        self._datas = [mujoco.MjData(self.model) for _ in range(cfg.nthread)]
+        self._rollout = rollout.Rollout(nthread=cfg.nthread)
+        self.num_envs, self.num_actions = cfg.num_envs, 29
+        self.rng = np.random.default_rng(cfg.seed)
+        self.max_episode_length = int(round(cfg.max_episode_s / cfg.dt))
+        self._nstate = mujoco.mj_stateSize(self.model, _STATE)
+        self._nctrl = mujoco.mj_stateSize(self.model, _CTRL)
+        self._init_limits()
+        self._groups = self._keypoint_groups()
+        self.penalty_scale = 1.0
+        self.termination_threshold = cfg.termination.body_pos_threshold
+        self.xfrc = np.zeros((self.num_envs, self.model.nbody, 6))
+        n = self.num_envs
+        self.state = np.zeros((n, self._nstate))
+        self.sensordata = np.zeros((n, self.model.nsensordata))
+        self.action = np.zeros((n, 29))
+        self.prev_action = np.zeros((n, 29))
+        self.episode_length = np.zeros(n, np.int64)
+        self._models = [self.model] * n  # rollout with skip_checks wants one model per env
+        self._out_state = np.zeros((n, cfg.decimation, self._nstate))
+        self._out_sens = np.zeros((n, cfg.decimation, self.model.nsensordata))
+        self._hist = np.zeros((n, cfg.obs.history, 29 + 3 + 29 + 29 + 3))
+        self.reset_all()
+
+    # --- setup -----------------------------------------------------------------------------
+    def _init_limits(self) -> None:
+        rng = self.model.jnt_range[1:]
+        mid, half = rng.mean(1), 0.5 * (rng[:, 1] - rng[:, 0]) * self.cfg.soft_limit_factor
+        self.joint_lo, self.joint_hi = mid - half, mid + half
+        f = self.cfg.soft_limit_factor
+        self.vel_limit = self.robot_cfg.velocity_limit * f
+        self.torque_limit = self.robot_cfg.effort_limit * f
+        self.action_scale = self.robot_cfg.action_scale
+        self.default_joint_pos = self.robot_cfg.default_joint_pos
+
+    def _keypoint_groups(self) -> dict[str, np.ndarray]:
+        c = self.robot_cfg
+        names = [*c.tracked_bodies, c.head_site["name"]]
+        upper = [names.index(b) for b in c.upper_body]
+        feet = [names.index(b) for b in c.feet]
+        lower = [i for i in range(len(c.tracked_bodies)) if i not in upper and i not in feet]
+        vr = [names.index(b) for b in c.vr_points]
+        return {k: np.array(v) for k, v in
+                {"upper": upper, "lower": lower, "feet": feet, "vr": vr}.items()}
+
+    # --- state <-> arrays --------------------------------------------------------------------
+    def robot_state(self) -> RobotState:
+        """Return the measured state of every env from the last physics step."""
+        nq = self.model.nq
+        s, sd, L = self.state, self.sensordata, self.sensors
+        n, k = self.num_envs, L.num_keypoints
+        return RobotState(
+            qpos=s[:, 1 : 1 + nq],
+            qvel=s[:, 1 + nq : 1 + nq + self.model.nv],
+            body_pos_w=sd[:, L.pos].reshape(n, k, 3),
+            body_quat_w=sd[:, L.quat].reshape(n, k, 4),
+            body_lin_vel_w=sd[:, L.lin_vel].reshape(n, k, 3),
+            body_ang_vel_w=sd[:, L.ang_vel].reshape(n, k, 3),
+            foot_contact=sd[:, L.touch] > self.cfg.reward.contact_force_threshold,
+            joint_torque=sd[:, L.force],
+        )
+
+    def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Write qpos (M, 36) and qvel (M, 35) into envs and refresh their sensors."""
+        nq, nv = self.model.nq, self.model.nv
+        d = self._datas[0]
+        for row, e in enumerate(np.asarray(env_ids)):
+            mujoco.mj_resetData(self.model, d)
+            d.qpos[:], d.qvel[:] = qpos[row], qvel[row]
+            mujoco.mj_forward(self.model, d)
+            mujoco.mj_getState(self.model, d, self.state[e], _STATE)
+            self.sensordata[e] = d.sensordata
+        assert self.state.shape[1] >= 1 + nq + nv
+
+    def reference_qpos_qvel(self, ref: ReferenceFrame, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Robot state that matches the reference (RSI): qpos (M, 36), qvel (M, 35)."""
+        qpos = np.concatenate([ref.root_pos_w[ids], ref.root_quat_w[ids], ref.joint_pos[ids]], 1)
+        q = ref.root_quat_w[ids].astype(np.float64)
+        ang_b = quat_rotate(quat_conj(q), ref.body_ang_vel_w[ids, 0].astype(np.float64))
+        qvel = np.concatenate([ref.body_lin_vel_w[ids, 0], ang_b, ref.joint_vel[ids]], 1)
+        if self.cfg.init_noise > 0:
+            qpos[:, 7:] += self.rng.normal(0, self.cfg.init_noise, qpos[:, 7:].shape)
+        return qpos.astype(np.float64), qvel.astype(np.float64)
+
+    # --- episode -----------------------------------------------------------------------------
+    def reset_all(self) -> np.ndarray:
+        """Reset every env; return actor observations."""
+        self._reset(np.arange(self.num_envs))
+        return self.observations()[0]
+
+    def _reset(self, ids: np.ndarray) -> None:
+        if len(ids) == 0:
+            return
+        self.source.reset(ids)
+        ref = self.source.current()
+        qpos, qvel = self.reference_qpos_qvel(ref, ids)
+        self.set_state(ids, qpos, qvel)
+        self.action[ids] = 0.0
+        self.prev_action[ids] = 0.0
+        self.episode_length[ids] = 0
+        self.xfrc[ids] = 0.0
+        p = obs_terms.proprio(self._subset_state(ids), self.prev_action[ids],
+                              self.default_joint_pos, self.cfg.obs)
+        self._hist[ids] = p[:, None]
+
+    def _subset_state(self, ids: np.ndarray) -> RobotState:
+        s = self.robot_state()
+        return RobotState(**{f: getattr(s, f)[ids] for f in s.__dataclass_fields__})
+
+    def targets(self, action: np.ndarray, ref: ReferenceFrame) -> np.ndarray:
+        """PD targets (N, 29) for an action: residual around the reference or the default pose."""
+        base = ref.joint_pos if self.cfg.action_mode == "residual" else self.default_joint_pos
+        return base + self.action_scale * action
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Advance one policy step; return (obs, reward (N,), done (N,), extras)."""
+        action = np.asarray(action, dtype=np.float64)
+        self.prev_action, self.action = self.action, action
+        self.source.step()
+        ref = self.source.current()
+        ctrl = np.concatenate([self.targets(action, ref), self.xfrc.reshape(self.num_envs, -1)], 1)
+        ctrl = np.repeat(ctrl[:, None], self.cfg.decimation, axis=1)
+        self._rollout.rollout(
+            self._models, self._datas, self.state, ctrl, control_spec=_CTRL, skip_checks=True,
+            nstep=self.cfg.decimation, state=self._out_state, sensordata=self._out_sens,
+        )
+        self.state, self.sensordata = self._out_state[:, -1].copy(), self._out_sens[:, -1].copy()
+        self.episode_length += 1
+        robot = self.robot_state()
+        failed, reasons = self._failures(robot, ref)
+        timeout = (self.source.finished() | (self.episode_length >= self.max_episode_length)) & ~failed
+        ctx = RewardContext(self.action, self.prev_action, self.joint_lo, self.joint_hi,
+                            self.vel_limit, self.torque_limit, self._groups)
+        reward, parts = compute_rewards(self.cfg.reward, robot, ref, ctx, self.penalty_scale)
+        reward = (reward + failed * self.cfg.reward.termination) * self.cfg.dt
+        new = obs_terms.proprio(robot, self.action, self.default_joint_pos, self.cfg.obs)
+        self._hist = np.concatenate([new[:, None], self._hist[:, :-1]], axis=1)
+        extras = {"time_outs": timeout, "terms": parts, "reasons": reasons,
+                  "errors": self.tracking_errors(robot, ref), "episode_length": self.episode_length.copy()}
+        done = failed | timeout
+        self._reset(np.flatnonzero(done))
+        obs, critic = self.observations()
+        extras["critic"] = critic
+        return obs, reward, done, extras
+
+    def _failures(self, robot: RobotState, ref: ReferenceFrame) -> tuple[np.ndarray, dict]:
+        err = self.tracking_errors(robot, ref)["mpbpe"]
+        height = np.abs(robot.root_pos_w[:, 2] - ref.root_pos_w[:, 2])
+        bad_state = ~np.all(np.isfinite(self.state), axis=1)
+        reasons = {
+            "body_pos": err > self.termination_threshold,
+            "root_height": height > self.cfg.termination.root_height_threshold,
+            "nan": bad_state,
+        }
+        if bad_state.any():
+            self.state[bad_state] = 0.0  # replaced by the reset that follows
+        failed = reasons["body_pos"] | reasons["root_height"] | bad_state
+        return failed, reasons
+
+    def tracking_errors(self, robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndarray]:
+        """Per-env errors: mpbpe (root-relative, m), g_mpbpe (global, m), mpjpe (rad)."""
+        r = to_local(robot.body_pos_w, robot.root_pos_w, robot.root_quat_w)
+        f = to_local(ref.body_pos_w, ref.root_pos_w, ref.root_quat_w)
+        return {
+            "mpbpe": np.linalg.norm(r - f, axis=-1).mean(-1),
+            "g_mpbpe": np.linalg.norm(robot.body_pos_w - ref.body_pos_w, axis=-1).mean(-1),
+            "mpjpe": np.abs(robot.joint_pos - ref.joint_pos).mean(-1),
+        }
+
+    def observations(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return (actor obs (N, D_a), critic obs (N, D_c)) as float32."""
+        robot, ref = self.robot_state(), self.source.current()
+        g = obs_terms.guidance(robot, ref, self.cfg.obs)
+        actor = np.concatenate([g, self._hist.reshape(self.num_envs, -1)], axis=1)
+        critic = np.concatenate([actor, obs_terms.privileged(robot, ref)], axis=1)
+        return actor.astype(np.float32), critic.astype(np.float32)
+
+    def obs_layout(self) -> dict:
+        """Actor observation layout, stored in checkpoints and checked on load."""
+        return obs_terms.layout(self.cfg.obs, self.sensors.num_keypoints)
+
+    def close(self) -> None:
+        """Release the rollout thread pool."""
+        self._rollout.close()

@@ -1,0 +1,88 @@
+"""Measured robot state and heading-frame transforms shared by obs, rewards, metrics (layer: sim)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from switch_app.reference.frame import quat_conj, quat_mul, quat_rotate, yaw_of, yaw_quat
+
+
+@dataclass(frozen=True, eq=False)
+class RobotState:
+    """What the env measured after a policy step; N envs, K keypoints."""
+
+    qpos: np.ndarray
+    """(N, 36)."""
+    qvel: np.ndarray
+    """(N, 35); qvel[:, 3:6] is the root angular velocity in the root (body) frame."""
+    body_pos_w: np.ndarray
+    """(N, K, 3)."""
+    body_quat_w: np.ndarray
+    """(N, K, 4) wxyz."""
+    body_lin_vel_w: np.ndarray
+    """(N, K, 3)."""
+    body_ang_vel_w: np.ndarray
+    """(N, K, 3)."""
+    foot_contact: np.ndarray
+    """(N, 2) bool: sole normal force above the threshold."""
+    joint_torque: np.ndarray
+    """(N, 29) actuator forces, N m."""
+
+    @property
+    def root_pos_w(self) -> np.ndarray:
+        """(N, 3)."""
+        return self.qpos[:, :3]
+
+    @property
+    def root_quat_w(self) -> np.ndarray:
+        """(N, 4) wxyz."""
+        return self.qpos[:, 3:7]
+
+    @property
+    def joint_pos(self) -> np.ndarray:
+        """(N, 29)."""
+        return self.qpos[:, 7:]
+
+    @property
+    def joint_vel(self) -> np.ndarray:
+        """(N, 29)."""
+        return self.qvel[:, 6:]
+
+
+def heading_inv(root_quat_w: np.ndarray) -> np.ndarray:
+    """(N, 4) quaternion that undoes the root's yaw (heading frame = yaw-only root frame)."""
+    return yaw_quat(-yaw_of(root_quat_w)).astype(root_quat_w.dtype)
+
+
+def to_local(pos_w: np.ndarray, root_pos_w: np.ndarray, root_quat_w: np.ndarray) -> np.ndarray:
+    """Express points (N, K, 3) in the root heading frame: xy relative to the root, yaw removed.
+
+    The height z is kept absolute, so lying and standing stay distinguishable.
+    """
+    rel = pos_w - np.concatenate([root_pos_w[:, :2], np.zeros_like(root_pos_w[:, :1])], 1)[:, None]
+    return quat_rotate(heading_inv(root_quat_w)[:, None], rel)
+
+
+def vec_to_local(v_w: np.ndarray, root_quat_w: np.ndarray) -> np.ndarray:
+    """Rotate vectors (N, K, 3) into the root heading frame."""
+    return quat_rotate(heading_inv(root_quat_w)[:, None], v_w)
+
+
+def quat_to_local(q_w: np.ndarray, root_quat_w: np.ndarray) -> np.ndarray:
+    """Remove the root's yaw from orientations (N, K, 4)."""
+    h = heading_inv(root_quat_w)[:, None]
+    return quat_mul(np.broadcast_to(h, q_w.shape), q_w)
+
+
+def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angle (...,) between wxyz quaternions a and b, rad."""
+    d = quat_mul(quat_conj(a), b)
+    return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
+
+
+def gravity_b(root_quat_w: np.ndarray) -> np.ndarray:
+    """Unit gravity direction (N, 3) in the root frame."""
+    g = np.broadcast_to(np.array([0.0, 0.0, -1.0], dtype=root_quat_w.dtype), root_quat_w[:, 1:].shape)
+    return quat_rotate(quat_conj(root_quat_w), g)
