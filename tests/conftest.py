@@ -31,7 +31,9 @@ def model():
     return g1.load_model()
 
 
-def make_synthetic_clip(name: str = "synthetic", frames: int = 20, phase: float = 0.0) -> MotionClip:
+def make_synthetic_clip(
+    name: str = "synthetic", frames: int = 20, phase: float = 0.0
+) -> MotionClip:
     """A 20-frame clip: default pose with a slow sinusoid on the arms, standing on the floor."""
     q0 = g1.default_qpos()
     t = np.arange(frames) / 50.0

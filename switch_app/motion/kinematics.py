@@ -97,9 +97,7 @@ def linear_velocity(x: np.ndarray, fps: float) -> np.ndarray:
     return np.gradient(x, 1.0 / fps, axis=0)
 
 
-def forward_kinematics(
-    model: mujoco.MjModel, qpos: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def forward_kinematics(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Run MuJoCo FK on (T, 36) qpos; return body pos (T, B, 3) and quat wxyz (T, B, 4).
 
     B = model.nbody - 1 (the world body is dropped).
@@ -137,7 +135,9 @@ def clip_from_qpos(
 ) -> MotionClip:
     """Build a full MotionClip from root + joint trajectories: FK, velocities, contacts."""
     model = model or g1.load_model(copy=False)
-    root_quat_wxyz = continuous_quats(root_quat_wxyz / np.linalg.norm(root_quat_wxyz, axis=1, keepdims=True))
+    root_quat_wxyz = continuous_quats(
+        root_quat_wxyz / np.linalg.norm(root_quat_wxyz, axis=1, keepdims=True)
+    )
     qpos = np.concatenate([root_pos, root_quat_wxyz, joint_pos], axis=1)
     body_pos, body_quat = forward_kinematics(model, qpos)
     names = g1.robot_body_names(model)

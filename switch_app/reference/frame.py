@@ -53,7 +53,7 @@ class ReferenceFrame:
     contact: np.ndarray
     """(N, 2) bool reference foot contacts (left, right)."""
     frame: np.ndarray
-    """(N,) int global frame id of the target (for a buffer node: its first non-buffer successor)."""
+    """(N,) int global frame id of the target (a buffer node: its first non-buffer successor)."""
     kappa: np.ndarray
     """(N,) int steps left to the end of the buffer segment; 0 when not in a buffer."""
     skill: np.ndarray
@@ -88,9 +88,15 @@ class FrameTable:
             parts["root_pos_w"].append(c.root_pos_w)
             parts["root_quat_w"].append(c.root_quat_w)
             parts["body_pos_w"].append(pos)
-            parts["body_quat_w"].append(np.concatenate([c.body_quat_w[:, idx], c.body_quat_w[:, hb][:, None]], 1))
-            parts["body_lin_vel_w"].append(np.concatenate([c.body_lin_vel_w[:, idx], lin_h[:, None]], 1))
-            parts["body_ang_vel_w"].append(np.concatenate([c.body_ang_vel_w[:, idx], w_h[:, None]], 1))
+            parts["body_quat_w"].append(
+                np.concatenate([c.body_quat_w[:, idx], c.body_quat_w[:, hb][:, None]], 1)
+            )
+            parts["body_lin_vel_w"].append(
+                np.concatenate([c.body_lin_vel_w[:, idx], lin_h[:, None]], 1)
+            )
+            parts["body_ang_vel_w"].append(
+                np.concatenate([c.body_ang_vel_w[:, idx], w_h[:, None]], 1)
+            )
             parts["contact"].append(c.contact)
         for k, v in parts.items():
             a = np.concatenate(v, axis=0)

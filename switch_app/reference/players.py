@@ -33,7 +33,7 @@ class Trajectory:
     start: int = 0
     """Step at which playback starts (RSI)."""
     transition: int = -1
-    """Step of the first cross-skill hop (first buffer or first frame of the next skill), -1 if none."""
+    """Step of the first cross-skill hop (first buffer or next-skill frame); -1 if none."""
 
 
 def planar_align(table: FrameTable, src: int, dst: int) -> tuple[float, np.ndarray]:

@@ -264,4 +264,6 @@ def body_ids(model: mujoco.MjModel, names: tuple[str, ...] | list[str]) -> np.nd
 
 def robot_body_names(model: mujoco.MjModel) -> tuple[str, ...]:
     """Return the names of all robot bodies (all bodies except the world), in id order."""
-    return tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, model.nbody))
+    return tuple(
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, model.nbody)
+    )

@@ -39,7 +39,9 @@ class StandCfg:
 class StandController:
     """Compute PD targets that hold a joint pose while balancing the G1 upright."""
 
-    def __init__(self, model: mujoco.MjModel, cfg: StandCfg = StandCfg(), robot: RobotCfg | None = None):
+    def __init__(
+        self, model: mujoco.MjModel, cfg: StandCfg = StandCfg(), robot: RobotCfg | None = None
+    ):
         self.cfg, robot = cfg, robot or robot_cfg()
         names = list(robot.joint_names)
         self._ankle_pitch = [names.index(f"{s}_ankle_pitch_joint") for s in ("left", "right")]
@@ -64,6 +66,10 @@ class StandController:
         # Torso tilt: the torso z axis in world; x component = forward lean, y = side lean.
         z = data.xmat[self._torso].reshape(3, 3)[:, 2]
         w = data.cvel[self._torso, :3]  # angular velocity (world-aligned, at COM frame)
-        out[self._waist_pitch] -= c.torso_gain * np.arcsin(np.clip(z[0], -1, 1)) + c.torso_rate_gain * w[1]
-        out[self._waist_roll] += c.torso_gain * np.arcsin(np.clip(z[1], -1, 1)) - c.torso_rate_gain * w[0]
+        out[self._waist_pitch] -= (
+            c.torso_gain * np.arcsin(np.clip(z[0], -1, 1)) + c.torso_rate_gain * w[1]
+        )
+        out[self._waist_roll] += (
+            c.torso_gain * np.arcsin(np.clip(z[1], -1, 1)) - c.torso_rate_gain * w[0]
+        )
         return out

@@ -18,7 +18,7 @@ from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_rotate
 from switch_app.reference.source import ReferenceSource
 from switch_app.robot import g1
 from switch_app.sim import observations as obs_terms
-from switch_app.sim.model import SensorLayout, build_env_model
+from switch_app.sim.model import build_env_model
 from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
 from switch_app.sim.state import RobotState, to_local
 
@@ -48,7 +48,7 @@ class EnvCfg:
     nthread: int = 1
     """Threads for mujoco.rollout."""
     action_mode: str = "residual"
-    """``residual``: target = reference joint pos + scale * a; ``default``: default pose + scale * a."""
+    """``residual``: target = reference joint pos + scale * a; ``default``: default pose + ..."""
     max_episode_s: float = 10.0
     obs: obs_terms.ObsCfg = field(default_factory=obs_terms.ObsCfg)
     reward: RewardCfg = field(default_factory=RewardCfg)
@@ -116,8 +116,10 @@ class TrackingEnv:
         feet = [names.index(b) for b in c.feet]
         lower = [i for i in range(len(c.tracked_bodies)) if i not in upper and i not in feet]
         vr = [names.index(b) for b in c.vr_points]
-        return {k: np.array(v) for k, v in
-                {"upper": upper, "lower": lower, "feet": feet, "vr": vr}.items()}
+        return {
+            k: np.array(v)
+            for k, v in {"upper": upper, "lower": lower, "feet": feet, "vr": vr}.items()
+        }
 
     # --- state <-> arrays --------------------------------------------------------------------
     def robot_state(self) -> RobotState:
@@ -148,7 +150,9 @@ class TrackingEnv:
             self.sensordata[e] = d.sensordata
         assert self.state.shape[1] >= 1 + nq + nv
 
-    def reference_qpos_qvel(self, ref: ReferenceFrame, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def reference_qpos_qvel(
+        self, ref: ReferenceFrame, ids: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Robot state that matches the reference (RSI): qpos (M, 36), qvel (M, 35)."""
         qpos = np.concatenate([ref.root_pos_w[ids], ref.root_quat_w[ids], ref.joint_pos[ids]], 1)
         q = ref.root_quat_w[ids].astype(np.float64)
@@ -175,8 +179,9 @@ class TrackingEnv:
         self.prev_action[ids] = 0.0
         self.episode_length[ids] = 0
         self.xfrc[ids] = 0.0
-        p = obs_terms.proprio(self._subset_state(ids), self.prev_action[ids],
-                              self.default_joint_pos, self.cfg.obs)
+        p = obs_terms.proprio(
+            self._subset_state(ids), self.prev_action[ids], self.default_joint_pos, self.cfg.obs
+        )
         self._hist[ids] = p[:, None]
 
     def _subset_state(self, ids: np.ndarray) -> RobotState:
@@ -197,22 +202,43 @@ class TrackingEnv:
         ctrl = np.concatenate([self.targets(action, ref), self.xfrc.reshape(self.num_envs, -1)], 1)
         ctrl = np.repeat(ctrl[:, None], self.cfg.decimation, axis=1)
         self._rollout.rollout(
-            self._models, self._datas, self.state, ctrl, control_spec=_CTRL, skip_checks=True,
-            nstep=self.cfg.decimation, state=self._out_state, sensordata=self._out_sens,
+            self._models,
+            self._datas,
+            self.state,
+            ctrl,
+            control_spec=_CTRL,
+            skip_checks=True,
+            nstep=self.cfg.decimation,
+            state=self._out_state,
+            sensordata=self._out_sens,
         )
         self.state, self.sensordata = self._out_state[:, -1].copy(), self._out_sens[:, -1].copy()
         self.episode_length += 1
         robot = self.robot_state()
         failed, reasons = self._failures(robot, ref)
-        timeout = (self.source.finished() | (self.episode_length >= self.max_episode_length)) & ~failed
-        ctx = RewardContext(self.action, self.prev_action, self.joint_lo, self.joint_hi,
-                            self.vel_limit, self.torque_limit, self._groups)
+        timeout = (
+            self.source.finished() | (self.episode_length >= self.max_episode_length)
+        ) & ~failed
+        ctx = RewardContext(
+            self.action,
+            self.prev_action,
+            self.joint_lo,
+            self.joint_hi,
+            self.vel_limit,
+            self.torque_limit,
+            self._groups,
+        )
         reward, parts = compute_rewards(self.cfg.reward, robot, ref, ctx, self.penalty_scale)
         reward = (reward + failed * self.cfg.reward.termination) * self.cfg.dt
         new = obs_terms.proprio(robot, self.action, self.default_joint_pos, self.cfg.obs)
         self._hist = np.concatenate([new[:, None], self._hist[:, :-1]], axis=1)
-        extras = {"time_outs": timeout, "terms": parts, "reasons": reasons,
-                  "errors": self.tracking_errors(robot, ref), "episode_length": self.episode_length.copy()}
+        extras = {
+            "time_outs": timeout,
+            "terms": parts,
+            "reasons": reasons,
+            "errors": self.tracking_errors(robot, ref),
+            "episode_length": self.episode_length.copy(),
+        }
         done = failed | timeout
         self._reset(np.flatnonzero(done))
         obs, critic = self.observations()

@@ -55,14 +55,21 @@ def build_env_model(
             spec.add_sensor(type=kind, objtype=obj, objname=name)
     for foot in robot.feet:
         site = spec.body(foot).add_site(
-            name=f"{foot}_sole", type=mujoco.mjtGeom.mjGEOM_BOX, pos=_SOLE_POS, size=_SOLE_HALF,
+            name=f"{foot}_sole",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=_SOLE_POS,
+            size=_SOLE_HALF,
             group=5,
         )
-        spec.add_sensor(type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=mujoco.mjtObj.mjOBJ_SITE,
-                        objname=site.name)
+        spec.add_sensor(
+            type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=site.name
+        )
     for j in robot.joint_names:
-        spec.add_sensor(type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
-                        objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=j)
+        spec.add_sensor(
+            type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+            objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
+            objname=j,
+        )
     model = spec.compile()
     k = len(keypoints)
     sizes = [3 * k, 4 * k, 3 * k, 3 * k, len(robot.feet), len(robot.joint_names)]

@@ -59,7 +59,7 @@ def proprio(
 
 
 def guidance(robot: RobotState, ref: ReferenceFrame, cfg: ObsCfg) -> np.ndarray:
-    """Reference guidance (N, 3K + 1 [+ 29] [+ 6])."""
+    """Return the reference guidance (N, 3K + 1 [+ 29] [+ 6])."""
     parts = [
         to_local(ref.body_pos_w, ref.root_pos_w, ref.root_quat_w).reshape(len(ref.frame), -1),
         (ref.kappa * cfg.kappa_scale)[:, None],
@@ -72,7 +72,7 @@ def guidance(robot: RobotState, ref: ReferenceFrame, cfg: ObsCfg) -> np.ndarray:
 
 
 def privileged(robot: RobotState, ref: ReferenceFrame) -> np.ndarray:
-    """Critic-only state (N, 3K + 3K + 3 + 2): robot keypoints, keypoint errors, root vel, heights."""
+    """Return critic-only state (N, 6K + 5): robot keypoints, errors, root vel, heights."""
     n = len(ref.frame)
     r = to_local(robot.body_pos_w, robot.root_pos_w, robot.root_quat_w)
     f = to_local(ref.body_pos_w, ref.root_pos_w, ref.root_quat_w)
@@ -88,6 +88,11 @@ def layout(cfg: ObsCfg, num_keypoints: int, num_joints: int = 29) -> dict:
         g.append(("ref_joint_pos", num_joints))
     if cfg.root_ori_error:
         g.append(("root_ori_error_mat6", 6))
-    p = [("prev_action", num_joints), ("gravity_b", 3), ("joint_pos_rel", num_joints),
-         ("joint_vel", num_joints), ("root_ang_vel_b", 3)]
+    p = [
+        ("prev_action", num_joints),
+        ("gravity_b", 3),
+        ("joint_pos_rel", num_joints),
+        ("joint_vel", num_joints),
+        ("root_ang_vel_b", 3),
+    ]
     return {"cfg": asdict(cfg), "guidance": g, "proprio": p, "history": cfg.history}

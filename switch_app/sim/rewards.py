@@ -153,7 +153,9 @@ class RewardCfg:
 def default_terms() -> dict[str, RewardTerm | None]:
     """Return the paper's reward table."""
     return {
-        "body_pos": RewardTerm(body_pos_split_error_exp, 1.125, {"sigma_upper": 0.03, "sigma_lower": 0.1}),
+        "body_pos": RewardTerm(
+            body_pos_split_error_exp, 1.125, {"sigma_upper": 0.03, "sigma_lower": 0.1}
+        ),
         "feet_pos": RewardTerm(body_pos_local_error_exp, 2.3625, {"group": "feet", "sigma": 0.03}),
         "vr_3point": RewardTerm(body_pos_local_error_exp, 1.8, {"group": "vr", "sigma": 0.03}),
         "body_rot": RewardTerm(body_rot_local_error_exp, 0.5, {"sigma": 1.0}),

@@ -1,4 +1,4 @@
-"""Measured robot state and heading-frame transforms shared by obs, rewards, metrics (layer: sim)."""
+"""Measured robot state and heading-frame transforms for obs, rewards, metrics (layer: sim)."""
 
 from __future__ import annotations
 
@@ -83,6 +83,8 @@ def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def gravity_b(root_quat_w: np.ndarray) -> np.ndarray:
-    """Unit gravity direction (N, 3) in the root frame."""
-    g = np.broadcast_to(np.array([0.0, 0.0, -1.0], dtype=root_quat_w.dtype), root_quat_w[:, 1:].shape)
+    """Return the unit gravity direction (N, 3) in the root frame."""
+    g = np.broadcast_to(
+        np.array([0.0, 0.0, -1.0], dtype=root_quat_w.dtype), root_quat_w[:, 1:].shape
+    )
     return quat_rotate(quat_conj(root_quat_w), g)

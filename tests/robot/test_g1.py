@@ -13,16 +13,27 @@ from switch_app.robot import g1
 from switch_app.robot.stand import StandController
 
 # SDK order, written out here independently of the config (README of ../shared/motions).
-SDK_ORDER = [
-    f"{s}_{j}_joint"
-    for s in ("left", "right")
-    for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
-] + ["waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint"] + [
-    f"{s}_{j}_joint"
-    for s in ("left", "right")
-    for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll",
-              "wrist_pitch", "wrist_yaw")
-]
+SDK_ORDER = (
+    [
+        f"{s}_{j}_joint"
+        for s in ("left", "right")
+        for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
+    ]
+    + ["waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint"]
+    + [
+        f"{s}_{j}_joint"
+        for s in ("left", "right")
+        for j in (
+            "shoulder_pitch",
+            "shoulder_roll",
+            "shoulder_yaw",
+            "elbow",
+            "wrist_roll",
+            "wrist_pitch",
+            "wrist_yaw",
+        )
+    ]
+)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +61,9 @@ def test_actuator_gains_follow_armature(model, cfg):
     assert cfg.kp[4] == pytest.approx(28.50, abs=0.01)  # ankle: two 5020s
     for i, name in enumerate(cfg.joint_names):
         a = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
-        assert model.actuator_trnid[a, 0] == mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        assert model.actuator_trnid[a, 0] == mujoco.mj_name2id(
+            model, mujoco.mjtObj.mjOBJ_JOINT, name
+        )
         assert model.actuator_gainprm[a, 0] == pytest.approx(cfg.kp[i])
         assert model.actuator_biasprm[a, 1] == pytest.approx(-cfg.kp[i])
         assert model.actuator_biasprm[a, 2] == pytest.approx(-cfg.kd[i])
@@ -81,7 +94,8 @@ def test_bodies_and_feet_exist(model, cfg):
     assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, cfg.head_site["name"]) >= 0
     foot = re.compile(cfg.foot_geoms)
     feet = [
-        g for g in range(model.ngeom)
+        g
+        for g in range(model.ngeom)
         if foot.search(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "")
     ]
     assert len(feet) == 14

@@ -30,7 +30,9 @@ def test_reset_state_matches_reference(env):
 def test_step_shapes_and_finite(env):
     obs = env.reset_all()
     layout = env.obs_layout()
-    d = sum(n for _, n in layout["guidance"]) + layout["history"] * sum(n for _, n in layout["proprio"])
+    d = sum(n for _, n in layout["guidance"]) + layout["history"] * sum(
+        n for _, n in layout["proprio"]
+    )
     assert obs.shape == (4, d)
     obs, rew, done, extras = env.step(np.zeros((4, 29)))
     assert obs.shape == (4, d) and rew.shape == (4,) and done.shape == (4,)

@@ -24,7 +24,9 @@ def robot_from(ref: ReferenceFrame, contact=None) -> RobotState:
     qvel = np.zeros((n, 35))
     qvel[:, 6:] = ref.joint_vel
     return RobotState(
-        qpos=qpos, qvel=qvel, body_pos_w=ref.body_pos_w.astype(np.float64),
+        qpos=qpos,
+        qvel=qvel,
+        body_pos_w=ref.body_pos_w.astype(np.float64),
         body_quat_w=ref.body_quat_w.astype(np.float64),
         body_lin_vel_w=ref.body_lin_vel_w.astype(np.float64),
         body_ang_vel_w=ref.body_ang_vel_w.astype(np.float64),
@@ -35,11 +37,19 @@ def robot_from(ref: ReferenceFrame, contact=None) -> RobotState:
 
 def ctx(n, groups=None):
     return R.RewardContext(
-        action=np.zeros((n, 29)), prev_action=np.zeros((n, 29)),
-        joint_lo=-np.ones(29) * 3, joint_hi=np.ones(29) * 3, vel_limit=np.ones(29) * 30,
+        action=np.zeros((n, 29)),
+        prev_action=np.zeros((n, 29)),
+        joint_lo=-np.ones(29) * 3,
+        joint_hi=np.ones(29) * 3,
+        vel_limit=np.ones(29) * 30,
         torque_limit=np.ones(29) * 100,
-        groups=groups or {"upper": np.arange(7, 14), "lower": np.array([0, 1, 2, 4, 5]),
-                          "feet": np.array([3, 6]), "vr": np.array([10, 13, 14])},
+        groups=groups
+        or {
+            "upper": np.arange(7, 14),
+            "lower": np.array([0, 1, 2, 4, 5]),
+            "feet": np.array([3, 6]),
+            "vr": np.array([10, 13, 14]),
+        },
     )
 
 
