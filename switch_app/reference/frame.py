@@ -52,6 +52,10 @@ class ReferenceFrame:
     """(N, K, 3) rad/s."""
     contact: np.ndarray
     """(N, 2) bool reference foot contacts (left, right)."""
+    com_pos_w: np.ndarray
+    """(N, 3) whole-body centre of mass, m."""
+    com_lin_vel_w: np.ndarray
+    """(N, 3) centre-of-mass velocity, m/s."""
     frame: np.ndarray
     """(N,) int global frame id of the target (a buffer node: its first non-buffer successor)."""
     kappa: np.ndarray
@@ -98,6 +102,9 @@ class FrameTable:
                 np.concatenate([c.body_ang_vel_w[:, idx], w_h[:, None]], 1)
             )
             parts["contact"].append(c.contact)
+            com = centre_of_mass(c.qpos())
+            parts["com_pos_w"].append(com)
+            parts["com_lin_vel_w"].append(np.gradient(com, 1.0 / c.fps, axis=0))
         for k, v in parts.items():
             a = np.concatenate(v, axis=0)
             setattr(self, k, a if k == "contact" else a.astype(np.float32))
@@ -124,7 +131,26 @@ _FIELDS = (
     "body_lin_vel_w",
     "body_ang_vel_w",
     "contact",
+    "com_pos_w",
+    "com_lin_vel_w",
 )
+
+
+def centre_of_mass(qpos: np.ndarray) -> np.ndarray:
+    """Return the whole-body centre of mass (T, 3) of qpos frames (T, 36), by MuJoCo FK."""
+    import mujoco
+
+    from switch_app.robot import g1
+
+    model = g1.load_model(copy=False)
+    data = mujoco.MjData(model)
+    out = np.zeros((len(qpos), 3))
+    for i, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        out[i] = data.subtree_com[1]
+    return out
 
 
 def yaw_of(q: np.ndarray) -> np.ndarray:
@@ -174,6 +200,8 @@ def apply_planar(ref: ReferenceFrame, yaw: np.ndarray, xy: np.ndarray) -> Refere
         body_lin_vel_w=quat_rotate(qk, ref.body_lin_vel_w),
         body_ang_vel_w=quat_rotate(qk, ref.body_ang_vel_w),
         contact=ref.contact,
+        com_pos_w=quat_rotate(qy, ref.com_pos_w) + shift,
+        com_lin_vel_w=quat_rotate(qy, ref.com_lin_vel_w),
         frame=ref.frame,
         kappa=ref.kappa,
         skill=ref.skill,

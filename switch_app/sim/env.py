@@ -18,6 +18,7 @@ from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_rotate
 from switch_app.reference.source import ReferenceSource
 from switch_app.robot import g1
 from switch_app.sim import observations as obs_terms
+from switch_app.sim import prior as prior_terms
 from switch_app.sim.model import build_env_model
 from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
 from switch_app.sim.state import RobotState, to_local
@@ -55,6 +56,8 @@ class EnvCfg:
     termination: TerminationCfg = field(default_factory=TerminationCfg)
     soft_limit_factor: float = 0.9
     """Fraction of joint, velocity and torque ranges that counts as within limits."""
+    balance_prior: prior_terms.BalancePriorCfg | None = None
+    """Analytic ankle/torso balance corrections added to the targets (None disables)."""
     init_noise: float = 0.0
     """Std of joint-position noise at reset, rad."""
     seed: int = 0
@@ -83,6 +86,10 @@ class TrackingEnv:
         self._nctrl = mujoco.mj_stateSize(self.model, _CTRL)
         self._init_limits()
         self._groups = self._keypoint_groups()
+        c = self.robot_cfg
+        self._prior_idx = prior_terms.prior_index(
+            c.joint_names, (*c.tracked_bodies, c.head_site["name"]), c.feet
+        )
         self.penalty_scale = 1.0
         self.termination_threshold = cfg.termination.body_pos_threshold
         self.xfrc = np.zeros((self.num_envs, self.model.nbody, 6))
@@ -136,6 +143,8 @@ class TrackingEnv:
             body_ang_vel_w=sd[:, L.ang_vel].reshape(n, k, 3),
             foot_contact=sd[:, L.touch] > self.cfg.reward.contact_force_threshold,
             joint_torque=sd[:, L.force],
+            com_pos_w=sd[:, L.com_pos],
+            com_lin_vel_w=sd[:, L.com_vel],
         )
 
     def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
@@ -191,7 +200,12 @@ class TrackingEnv:
     def targets(self, action: np.ndarray, ref: ReferenceFrame) -> np.ndarray:
         """PD targets (N, 29) for an action: residual around the reference or the default pose."""
         base = ref.joint_pos if self.cfg.action_mode == "residual" else self.default_joint_pos
-        return base + self.action_scale * action
+        out = base + self.action_scale * action
+        if self.cfg.balance_prior is not None:
+            out = out + prior_terms.balance_correction(
+                self.robot_state(), ref, self._prior_idx, self.cfg.balance_prior
+            )
+        return out
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         """Advance one policy step; return (obs, reward (N,), done (N,), extras)."""

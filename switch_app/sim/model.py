@@ -2,7 +2,8 @@
 
 Everything the rewards need per step comes back from ``mujoco.rollout`` as sensor data, so
 no per-env Python FK runs in the loop: keypoint frame pose and velocity (tracked bodies and
-the head site), a touch sensor under each sole, and actuator forces.
+the head site), a touch sensor under each sole, actuator forces, and the centre of mass
+and its velocity.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ class SensorLayout:
     ang_vel: slice
     touch: slice
     force: slice
+    com_pos: slice
+    com_vel: slice
     num_keypoints: int
 
 
@@ -70,10 +73,12 @@ def build_env_model(
             objtype=mujoco.mjtObj.mjOBJ_ACTUATOR,
             objname=j,
         )
+    for kind in (mujoco.mjtSensor.mjSENS_SUBTREECOM, mujoco.mjtSensor.mjSENS_SUBTREELINVEL):
+        spec.add_sensor(type=kind, objtype=mujoco.mjtObj.mjOBJ_BODY, objname=robot.root_body)
     model = spec.compile()
     k = len(keypoints)
-    sizes = [3 * k, 4 * k, 3 * k, 3 * k, len(robot.feet), len(robot.joint_names)]
+    sizes = [3 * k, 4 * k, 3 * k, 3 * k, len(robot.feet), len(robot.joint_names), 3, 3]
     # Our sensors come after any the asset MJCF declares (mjlab's G1 has IMU sensors).
     o = model.nsensordata - sum(sizes) + np.cumsum([0, *sizes])
-    layout = SensorLayout(*(slice(int(o[i]), int(o[i + 1])) for i in range(6)), num_keypoints=k)
+    layout = SensorLayout(*(slice(int(o[i]), int(o[i + 1])) for i in range(8)), num_keypoints=k)
     return model, layout

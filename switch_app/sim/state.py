@@ -29,6 +29,10 @@ class RobotState:
     """(N, 2) bool: sole normal force above the threshold."""
     joint_torque: np.ndarray
     """(N, 29) actuator forces, N m."""
+    com_pos_w: np.ndarray
+    """(N, 3) whole-body centre of mass, m."""
+    com_lin_vel_w: np.ndarray
+    """(N, 3) centre-of-mass velocity, m/s."""
 
     @property
     def root_pos_w(self) -> np.ndarray:

@@ -32,6 +32,8 @@ def robot_from(ref: ReferenceFrame, contact=None) -> RobotState:
         body_ang_vel_w=ref.body_ang_vel_w.astype(np.float64),
         foot_contact=ref.contact if contact is None else contact,
         joint_torque=np.zeros((n, 29)),
+        com_pos_w=ref.com_pos_w.astype(np.float64),
+        com_lin_vel_w=ref.com_lin_vel_w.astype(np.float64),
     )
 
 

@@ -1,0 +1,100 @@
+"""Balance prior: analytic corrections added to the PD targets under the residual (layer: sim).
+
+Why: with BeyondMimic's soft gains, PD on the reference alone falls within ~1.4 s (the ankles
+and waist are weaker than gravity's pull, see ``switch_app.robot.stand``), so a tracker
+trained from scratch spends most of its samples learning not to fall. The prior supplies the
+two classic balance reflexes, relative to the reference so they vanish when the robot tracks
+it exactly:
+- ankle strategy: ankle pitch/roll targets move with the error of the centre of mass
+  relative to the feet (robot minus reference, heading frame) and of its velocity;
+- torso strategy: waist pitch/roll targets counter the torso's tilt error.
+It is gated off when the reference is not upright on its feet (lying, getting up). The prior
+is part of the controller: the runtime applies the same function, and the checkpoint
+records its gains.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from switch_app.reference.frame import ReferenceFrame
+from switch_app.sim.state import RobotState, vec_to_local
+
+
+@dataclass(frozen=True)
+class BalancePriorCfg:
+    """Gains of the balance prior (rad of target per unit error)."""
+
+    com_gain: float = 20.0
+    """Ankle target per metre of COM-over-feet error, rad/m."""
+    com_vel_gain: float = 2.0
+    """Ankle target per m/s of COM velocity error, rad s/m."""
+    torso_gain: float = 2.0
+    """Waist target per rad of torso tilt error."""
+    min_root_height: float = 0.5
+    """The prior is active only while the reference root is above this height, m."""
+
+
+@dataclass(frozen=True)
+class PriorIndex:
+    """Joint and keypoint indices the prior uses."""
+
+    ankle_pitch: np.ndarray
+    ankle_roll: np.ndarray
+    waist_pitch: int
+    waist_roll: int
+    feet: np.ndarray
+    torso: int
+
+
+def balance_correction(
+    robot: RobotState, ref: ReferenceFrame, idx: PriorIndex, cfg: BalancePriorCfg
+) -> np.ndarray:
+    """Return (N, 29) additive PD-target corrections."""
+    n = len(robot.qpos)
+    rel_r = robot.com_pos_w - robot.body_pos_w[:, idx.feet].mean(1)
+    rel_f = ref.com_pos_w - ref.body_pos_w[:, idx.feet].mean(1)
+    e = (
+        vec_to_local(rel_r[:, None], robot.root_quat_w)
+        - vec_to_local(rel_f[:, None], ref.root_quat_w)
+    )[:, 0]
+    ev = (
+        vec_to_local(robot.com_lin_vel_w[:, None], robot.root_quat_w)
+        - vec_to_local(ref.com_lin_vel_w[:, None], ref.root_quat_w)
+    )[:, 0]
+    # Torso tilt in each one's heading frame (x: forward lean, y: left lean).
+    tr = vec_to_local(_tilt_vec(robot.body_quat_w[:, idx.torso])[:, None], robot.root_quat_w)[:, 0]
+    tf = vec_to_local(_tilt_vec(ref.body_quat_w[:, idx.torso])[:, None], ref.root_quat_w)[:, 0]
+    gate = (ref.root_pos_w[:, 2] > cfg.min_root_height).astype(np.float64)[:, None]
+    out = np.zeros((n, 29))
+    ax = cfg.com_gain * e[:, 0] + cfg.com_vel_gain * ev[:, 0]
+    ay = cfg.com_gain * e[:, 1] + cfg.com_vel_gain * ev[:, 1]
+    out[:, idx.ankle_pitch] += ax[:, None]
+    out[:, idx.ankle_roll] -= ay[:, None]
+    tilt = np.arcsin(np.clip(tr[:, :2], -1, 1)) - np.arcsin(np.clip(tf[:, :2], -1, 1))
+    out[:, idx.waist_pitch] -= cfg.torso_gain * tilt[:, 0]
+    out[:, idx.waist_roll] += cfg.torso_gain * tilt[:, 1]
+    return out * gate
+
+
+def _tilt_vec(q: np.ndarray) -> np.ndarray:
+    """Return the world z axis (N, 3) of the body frames of wxyz quaternions (N, 4)."""
+    w, x, y, z = q.T
+    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=1)
+
+
+def prior_index(
+    joint_names: tuple[str, ...], keypoints: tuple[str, ...], feet: tuple[str, ...]
+) -> PriorIndex:
+    """Return the indices the prior needs from the robot config's names."""
+    j = list(joint_names)
+    return PriorIndex(
+        ankle_pitch=np.array([j.index(f"{s}_ankle_pitch_joint") for s in ("left", "right")]),
+        ankle_roll=np.array([j.index(f"{s}_ankle_roll_joint") for s in ("left", "right")]),
+        waist_pitch=j.index("waist_pitch_joint"),
+        waist_roll=j.index("waist_roll_joint"),
+        feet=np.array([keypoints.index(f) for f in feet]),
+        torso=keypoints.index("torso_link"),
+    )

@@ -1,0 +1,44 @@
+"""Balance prior: no correction on the reference, the right sign off it, gated when lying."""
+
+from __future__ import annotations
+
+import numpy as np
+from conftest import make_synthetic_clip
+from test_rewards import robot_from
+
+from switch_app.motion.library import MotionLibrary
+from switch_app.reference.frame import FrameTable, apply_planar, keypoint_names
+from switch_app.robot import g1
+from switch_app.sim.prior import BalancePriorCfg, balance_correction, prior_index
+
+
+def _setup():
+    table = FrameTable(MotionLibrary("t", (make_synthetic_clip("a", 20),)))
+    ref = table.gather(np.arange(4))
+    c = g1.robot_cfg()
+    return ref, prior_index(c.joint_names, keypoint_names(c), c.feet)
+
+
+def test_zero_on_reference_and_invariant_to_yaw():
+    ref, idx = _setup()
+    robot = robot_from(apply_planar(ref, np.full(4, 0.8), np.tile([2.0, 1.0], (4, 1))))
+    np.testing.assert_allclose(balance_correction(robot, ref, idx, BalancePriorCfg()), 0, atol=1e-5)
+
+
+def test_com_ahead_raises_ankle_pitch_targets():
+    ref, idx = _setup()
+    robot = robot_from(ref)
+    robot = type(robot)(**{**robot.__dict__, "com_pos_w": robot.com_pos_w + [0.01, 0, 0]})
+    cfg = BalancePriorCfg(com_gain=20.0)
+    d = balance_correction(robot, ref, idx, cfg)
+    np.testing.assert_allclose(d[:, idx.ankle_pitch], 0.2, atol=1e-5)  # 20 rad/m * 0.01 m
+    others = np.delete(d, idx.ankle_pitch, axis=1)
+    np.testing.assert_allclose(others, 0, atol=1e-5)
+
+
+def test_gated_off_when_reference_is_low():
+    ref, idx = _setup()
+    robot = robot_from(ref)
+    robot = type(robot)(**{**robot.__dict__, "com_pos_w": robot.com_pos_w + [0.05, 0.05, 0]})
+    cfg = BalancePriorCfg(min_root_height=2.0)  # every reference frame counts as "not upright"
+    np.testing.assert_allclose(balance_correction(robot, ref, idx, cfg), 0)
