@@ -33,6 +33,8 @@ class BalancePriorCfg:
     """Ankle target per m/s of COM velocity error, rad s/m."""
     torso_gain: float = 2.0
     """Waist target per rad of torso tilt error."""
+    max_correction: float = 0.25
+    """Clip on each corrected target, rad: far off balance the prior only saturates joints."""
     min_root_height: float = 0.5
     """The prior is active only while the reference root is above this height, m."""
 
@@ -76,7 +78,7 @@ def balance_correction(
     tilt = np.arcsin(np.clip(tr[:, :2], -1, 1)) - np.arcsin(np.clip(tf[:, :2], -1, 1))
     out[:, idx.waist_pitch] -= cfg.torso_gain * tilt[:, 0]
     out[:, idx.waist_roll] += cfg.torso_gain * tilt[:, 1]
-    return out * gate
+    return np.clip(out, -cfg.max_correction, cfg.max_correction) * gate
 
 
 def _tilt_vec(q: np.ndarray) -> np.ndarray:
