@@ -1,0 +1,59 @@
+"""Policy inference from a checkpoint dict; ONNX export gives the same actions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from switch_app.policy.policy import Policy, PolicyError, onnx_metadata
+
+
+def _fake_checkpoint(path, obs_dim=12):
+    torch.manual_seed(0)
+    state = {
+        "obs_normalizer._mean": torch.randn(1, obs_dim),
+        "obs_normalizer._std": torch.rand(1, obs_dim) + 0.5,
+        "mlp.0.weight": torch.randn(16, obs_dim),
+        "mlp.0.bias": torch.randn(16),
+        "mlp.2.weight": torch.randn(29, 16),
+        "mlp.2.bias": torch.randn(29),
+        "distribution.std_param": torch.ones(29),
+    }
+    meta = {"joint_names": [f"j{i}" for i in range(29)], "action": {"scale": [0.1] * 29}}
+    torch.save({"actor": state, "metadata": meta, "iteration": 3}, path)
+    return state
+
+
+def test_forward_matches_hand_computation(tmp_path):
+    state = _fake_checkpoint(tmp_path / "p.pt")
+    pol = Policy.load(tmp_path / "p.pt")
+    x = np.random.default_rng(0).normal(size=(5, 12)).astype(np.float32)
+    xt = torch.from_numpy(x)
+    h = (xt - state["obs_normalizer._mean"]) / (state["obs_normalizer._std"] + 1e-2)
+    h = torch.nn.functional.elu(h @ state["mlp.0.weight"].T + state["mlp.0.bias"])
+    want = (h @ state["mlp.2.weight"].T + state["mlp.2.bias"]).numpy()
+    np.testing.assert_allclose(pol.act(x), want, rtol=1e-5, atol=1e-5)
+    assert pol.metadata["iteration"] == 3
+
+
+def test_onnx_export_gives_same_actions_and_metadata(tmp_path):
+    _fake_checkpoint(tmp_path / "p.pt")
+    pol = Policy.load(tmp_path / "p.pt")
+    x = np.random.default_rng(1).normal(size=(7, 12)).astype(np.float32)
+    torch_actions = pol.act(x)
+    onnx_path = pol.export_onnx(tmp_path / "p.onnx")
+    assert onnx_metadata(onnx_path)["joint_names"][3] == "j3"
+    pol.use_onnx(onnx_path)
+    np.testing.assert_allclose(pol.act(x), torch_actions, rtol=1e-4, atol=1e-5)
+
+
+def test_bad_files_are_refused(tmp_path):
+    with pytest.raises(PolicyError, match="not found"):
+        Policy.load(tmp_path / "missing.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(PolicyError, match="cannot read"):
+        Policy.load(tmp_path / "junk.pt")
+    torch.save({"weights": torch.zeros(1)}, tmp_path / "foreign.pt")
+    with pytest.raises(PolicyError, match="not a Switch policy"):
+        Policy.load(tmp_path / "foreign.pt")
