@@ -1,0 +1,177 @@
+"""TrainConfig: the training experiment as one frozen dataclass tree, and presets (layer: train).
+
+Presets are the paper's ablations (Sec. IV-A): Base = single-skill data only; +SG = skill-graph
+augmented trajectories without buffer nodes; +B = with buffer nodes; +C = the three curricula;
+Switch = all of them. They differ only in :class:`AblationCfg`, so an ablation compares like
+with like. Build variants with the factories and ``dataclasses.replace``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from switch_app.sim.env import EnvCfg
+from switch_app.sim.rewards import RewardTerm
+from switch_app.train.curriculum import CurriculumCfg
+from switch_app.train.sampling import SamplingCfg
+
+REFERENCE_DT = 0.02
+"""Policy step (s) for which the PPO discounting and the action-rate weight are tuned (50 Hz)."""
+
+
+@dataclass(frozen=True)
+class PpoCfg:
+    """PPO hyper-parameters (rsl_rl ``PPO``) and the actor/critic networks."""
+
+    actor_hidden_dims: tuple[int, ...] = (256, 128)
+    """Actor MLP hidden layer sizes."""
+    critic_hidden_dims: tuple[int, ...] = (256, 128)
+    """Critic MLP hidden layer sizes."""
+    activation: str = "elu"
+    """Hidden activation (rsl_rl name)."""
+    init_std: float = 0.5
+    """Initial action std; 1.0 lets the action-rate penalty dominate and the policy learns to end
+    episodes early."""
+    obs_normalization: bool = True
+    """Empirical (running mean/std) observation normaliser in front of both networks."""
+    num_steps_per_env: int = 24
+    """Policy steps per env per rollout (24 x 0.02 s = 0.48 s)."""
+    num_learning_epochs: int = 3
+    """Passes over each rollout."""
+    num_mini_batches: int = 4
+    """Mini-batches per pass."""
+    clip_param: float = 0.2
+    """PPO ratio clip (also the value clip)."""
+    gamma: float = 0.99
+    """Discount per policy step at ``REFERENCE_DT``."""
+    lam: float = 0.95
+    """GAE lambda per policy step at ``REFERENCE_DT``."""
+    value_loss_coef: float = 1.0
+    """Weight of the value loss."""
+    entropy_coef: float = 0.005
+    """Weight of the entropy bonus."""
+    learning_rate: float = 1e-3
+    """Adam learning rate (initial value under the adaptive schedule)."""
+    schedule: str = "adaptive"
+    """``adaptive`` (KL-driven learning rate) or ``fixed``."""
+    desired_kl: float = 0.02
+    """KL target of the adaptive schedule. With CPU-sized batches (64 envs x 24 steps) one Adam
+    step moves the 29-D Gaussian a lot, so 0.01 pins the rate near its 1e-5 floor; at 0.02 it
+    settles near 1e-4 (fixed 1e-3 gave KL 0.3, clip fraction 0.87)."""
+    max_grad_norm: float = 1.0
+    """Gradient-norm clip."""
+
+
+@dataclass(frozen=True)
+class AblationCfg:
+    """The paper's ablation switches; a preset sets exactly these."""
+
+    skill_graph: bool = True
+    """SG: train on cross-skill (augmented) trajectories as well as single skills."""
+    buffers: bool = True
+    """B: insert the edges' buffer nodes between the two skills (needs ``skill_graph``)."""
+    curricula: bool = True
+    """C: ramp skill augmentation, penalty scale and termination threshold over training;
+    off = their final values throughout."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run: env, PPO, curricula, sampling, budget and bookkeeping."""
+
+    env: EnvCfg = field(default_factory=lambda: EnvCfg(num_envs=64))
+    """Tracking env (its ``num_envs`` is the PPO batch width)."""
+    ppo: PpoCfg = field(default_factory=PpoCfg)
+    """PPO and networks."""
+    curriculum: CurriculumCfg = field(default_factory=CurriculumCfg)
+    """Curriculum schedules over training progress."""
+    sampling: SamplingCfg = field(default_factory=SamplingCfg)
+    """Start-frame and transition sampling."""
+    ablation: AblationCfg = field(default_factory=AblationCfg)
+    """Which of SG / B / C are on (set by the preset)."""
+    total_steps: int = 20_000_000
+    """Budget in env steps (all envs together); training progress = steps done / this."""
+    seed: int = 0
+    """Seeds torch and every numpy generator of the run (overrides ``env.seed``)."""
+    device: str = "cpu"
+    """Torch device of the networks."""
+    checkpoint_every_s: float = 600.0
+    """Wall time between training checkpoints, s (one is always written at the end)."""
+    plot_every: int = 20
+    """Iterations between training-curve PNG refreshes."""
+    progress_bar: bool = True
+    """Show a tqdm bar with ETA over the step budget."""
+
+
+def make_switch_cfg() -> TrainConfig:
+    """Return the full method: skill graph + buffers + curricula."""
+    return TrainConfig()
+
+
+def _with_ablation(**switches: bool) -> Callable[[], TrainConfig]:
+    def make() -> TrainConfig:
+        return replace(make_switch_cfg(), ablation=AblationCfg(**switches))
+
+    return make
+
+
+PRESETS: dict[str, Callable[[], TrainConfig]] = {
+    "base": _with_ablation(skill_graph=False, buffers=False, curricula=False),
+    "base_sg": _with_ablation(skill_graph=True, buffers=False, curricula=False),
+    "base_sg_b": _with_ablation(skill_graph=True, buffers=True, curricula=False),
+    "switch": make_switch_cfg,
+}
+"""Preset name -> factory of its TrainConfig (the paper's ablation rows)."""
+
+
+def with_control_rate(cfg: TrainConfig, decimation: int) -> TrainConfig:
+    """Return ``cfg`` at another decimation with every rate-dependent parameter rescaled.
+
+    The one place that does it (STYLE rule 9, BeyondMimic ``LOW_FREQ_SCALE``): gamma and lambda
+    keep their horizon in seconds, the rollout keeps its length in seconds, and the action-rate
+    weight keeps the cost of a given action *velocity* (a change per step grows with dt).
+    The motion library must be resampled to the new rate too; the runner checks its fps.
+    """
+    dt = cfg.env.timestep * decimation
+    k = dt / REFERENCE_DT
+    ppo = replace(
+        cfg.ppo,
+        gamma=cfg.ppo.gamma**k,
+        lam=cfg.ppo.lam**k,
+        num_steps_per_env=max(1, round(cfg.ppo.num_steps_per_env / k)),
+    )
+    terms = dict(cfg.env.reward.terms)
+    rate = terms.get("action_rate")
+    if rate is not None:
+        terms["action_rate"] = replace(rate, weight=rate.weight / k**2)
+    reward = replace(cfg.env.reward, terms=terms)
+    return replace(cfg, env=replace(cfg.env, decimation=decimation, reward=reward), ppo=ppo)
+
+
+def to_primitive(obj: object) -> object:
+    """Convert a config tree to JSON- and ``weights_only``-safe values (functions by name)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_primitive(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): to_primitive(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_primitive(v) for v in obj]
+    if isinstance(obj, enum.Enum):
+        return obj.name
+    if isinstance(obj, np.ndarray | np.generic):
+        return obj.tolist()
+    if callable(obj):
+        return f"{obj.__module__}:{obj.__qualname__}"
+    if obj is None or isinstance(obj, bool | int | float | str):
+        return obj
+    return repr(obj)
+
+
+def reward_term_names(cfg: TrainConfig) -> tuple[str, ...]:
+    """Return the enabled reward terms (their names are the logging keys)."""
+    return tuple(n for n, t in cfg.env.reward.terms.items() if isinstance(t, RewardTerm))

@@ -1,0 +1,461 @@
+"""Training loop: rollouts on the tracking env, rsl_rl PPO updates, curricula, logs (layer: train).
+
+``Runner.learn`` mirrors rsl_rl's ``OnPolicyRunner.learn`` (rsl-rl-lib 5.4.2) so it reads top
+to bottom: set the curricula for this iteration's progress, collect ``num_steps_per_env`` steps
+from every env, compute GAE returns, run the PPO update, feed failures back to the start-frame
+sampler, log a CSV row, and checkpoint every ``checkpoint_every_s`` of wall time. The PPO math
+itself is rsl_rl's (``PPO.update``/``compute_returns``, GAE commented inline there); here we
+only add the diagnostics it does not return (KL, clip fraction, explained variance).
+
+Files under ``out_dir``: ``train_state.pt`` (resume; git-ignored), ``checkpoint.pt`` (shipped
+policy), ``config.json``, ``metadata.json``, ``train_log.csv``, ``training_curve.png``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.algorithms import PPO
+from rsl_rl.models import MLPModel
+from rsl_rl.modules import GaussianDistribution
+from tqdm import tqdm
+
+from switch_app.motion.library import MotionLibrary
+from switch_app.reference.frame import FrameTable
+from switch_app.reference.players import TrajectoryPlayer
+from switch_app.sim.env import TrackingEnv
+from switch_app.train import checkpoint as ckpt_io
+from switch_app.train.config import PpoCfg, TrainConfig, to_primitive
+from switch_app.train.curriculum import curriculum_values
+from switch_app.train.sampling import AdaptiveTrajectorySampler
+from switch_app.train.vecenv import TrackingVecEnv
+
+TRAIN_STATE, POLICY_FILE, LOG_FILE, CURVE_FILE = (
+    "train_state.pt",
+    "checkpoint.pt",
+    "train_log.csv",
+    "training_curve.png",
+)
+RESUME_FIELDS = ("obs_layout", "action", "obs_dim", "robot_hash", "library_hash", "graph_hash")
+"""Metadata that must match for ``--resume`` (a policy load checks all but the library)."""
+
+
+def rsl_rl_cfg(ppo: PpoCfg) -> dict:
+    """Translate PpoCfg into the dict ``PPO.construct_algorithm`` expects (classes, not names)."""
+    net = {"activation": ppo.activation, "obs_normalization": ppo.obs_normalization}
+    return {
+        "algorithm": {
+            "class_name": PPO,
+            "num_learning_epochs": ppo.num_learning_epochs,
+            "num_mini_batches": ppo.num_mini_batches,
+            "clip_param": ppo.clip_param,
+            "gamma": ppo.gamma,
+            "lam": ppo.lam,
+            "value_loss_coef": ppo.value_loss_coef,
+            "entropy_coef": ppo.entropy_coef,
+            "learning_rate": ppo.learning_rate,
+            "max_grad_norm": ppo.max_grad_norm,
+            "schedule": ppo.schedule,
+            "desired_kl": ppo.desired_kl,
+            "rnd_cfg": None,
+            "symmetry_cfg": None,
+        },
+        "actor": {
+            "class_name": MLPModel,
+            "hidden_dims": list(ppo.actor_hidden_dims),
+            **net,
+            "distribution_cfg": {"class_name": GaussianDistribution, "init_std": ppo.init_std},
+        },
+        "critic": {"class_name": MLPModel, "hidden_dims": list(ppo.critic_hidden_dims), **net},
+        "obs_groups": {"actor": ["actor"], "critic": ["critic"]},
+        "num_steps_per_env": ppo.num_steps_per_env,
+        "multi_gpu": None,
+    }
+
+
+class Runner:
+    """Owns one training run: sampler, env, PPO, curricula, logs and checkpoints."""
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        library: MotionLibrary,
+        edges: np.ndarray,
+        out_dir: Path,
+        graph_hash: str = "",
+    ):
+        """Build the run; ``edges`` is (E, 5) ``p, i, q, j, n_buffer`` (ignored without SG).
+
+        ``graph_hash`` names where the edges came from (the skill graph's cache key).
+        """
+        cfg = replace(cfg, env=replace(cfg.env, seed=cfg.seed))
+        _check_motion_rate(library, cfg.env.dt)
+        torch.manual_seed(cfg.seed)
+        self.cfg, self.out_dir = cfg, Path(out_dir)
+        self.iteration, self.env_steps = 0, 0
+        table = FrameTable(library)
+        use_edges = edges if cfg.ablation.skill_graph else np.zeros((0, 5), np.int64)
+        self.sampler = AdaptiveTrajectorySampler(
+            table, use_edges, cfg.sampling, cfg.env.dt, buffers=cfg.ablation.buffers
+        )
+        self.curriculum = self._apply_curriculum(env=None)
+        self.player = TrajectoryPlayer(table, self.sampler, cfg.env.num_envs, seed=cfg.seed)
+        self.env = TrackingVecEnv(TrackingEnv(cfg.env, self.player), cfg.device)
+        self._apply_curriculum(self.env)
+        with contextlib.redirect_stdout(io.StringIO()):  # construct_algorithm prints the nets
+            self.alg = PPO.construct_algorithm(
+                self.env.get_observations(), self.env, rsl_rl_cfg(cfg.ppo), cfg.device
+            )
+        self.metadata = self._metadata(library, graph_hash)
+        self.history: list[dict] = []
+
+    def _metadata(self, library: MotionLibrary, graph_hash: str) -> dict:
+        env = self.env.env
+        return {
+            "obs_layout": ckpt_io.plain(env.obs_layout()),
+            "obs_dim": int(self.env.get_observations()["actor"].shape[1]),
+            "action": {
+                "dim": env.num_actions,
+                "joint_names": list(env.robot_cfg.joint_names),
+                "action_scale": env.action_scale.tolist(),
+                "default_joint_pos": env.default_joint_pos.tolist(),
+                "mode": env.cfg.action_mode,
+                "dt": env.cfg.dt,
+            },
+            "robot_hash": ckpt_io.robot_cfg_hash(env.robot_cfg),
+            "library_hash": library.content_hash(),
+            "graph_hash": graph_hash,
+            "library_name": library.name,
+            "skill_names": list(library.skill_names),
+            "ablation": to_primitive(self.cfg.ablation),
+        }
+
+    # --- curricula -----------------------------------------------------------------------------
+    @property
+    def progress(self) -> float:
+        """Share of the step budget done, in [0, 1]."""
+        return min(1.0, self.env_steps / max(1, self.cfg.total_steps))
+
+    def _apply_curriculum(self, env: TrackingVecEnv | None) -> dict[str, float]:
+        """Set this progress's curriculum values on the sampler and (when given) the env."""
+        a = self.cfg.ablation
+        values = curriculum_values(self.cfg.curriculum, self.progress, a.curricula, a.skill_graph)
+        self.sampler.aug_prob = values["aug_prob"]
+        if env is not None:
+            env.env.penalty_scale = values["penalty_scale"]
+            env.env.termination_threshold = values["termination_threshold"]
+            env.curriculum = values
+        return values
+
+    # --- the loop --------------------------------------------------------------------------------
+    def learn(self) -> dict:
+        """Train until ``total_steps``; return a summary (last row, files written)."""
+        cfg, alg, env = self.cfg, self.alg, self.env
+        batch = env.num_envs * cfg.ppo.num_steps_per_env
+        num_iterations = math.ceil(cfg.total_steps / batch)
+        self._write_config()
+        obs = env.get_observations()
+        alg.train_mode()
+        bar = tqdm(
+            total=num_iterations * batch,
+            initial=self.env_steps,
+            unit="step",
+            unit_scale=True,
+            disable=not cfg.progress_bar,
+            dynamic_ncols=True,
+        )
+        last_save = time.monotonic()
+        while self.iteration < num_iterations:
+            self.curriculum = self._apply_curriculum(env)
+            start = time.perf_counter()
+            obs, stats = self._collect(obs)
+            collect_s = time.perf_counter() - start
+            start = time.perf_counter()
+            ev = explained_variance(alg.storage)  # before the update: the rollout's critic
+            losses = alg.update()
+            shift = policy_shift(alg)
+            update_s = time.perf_counter() - start
+            self.sampler.update()
+            self.iteration += 1
+            self.env_steps += batch
+            row = self._row(stats, losses, shift, ev, collect_s, update_s)
+            self._log(row)
+            bar.update(batch)
+            bar.set_postfix(ret=f"{row['episode_return']:.2f}", mpbpe=f"{row['error/mpbpe']:.3f}")
+            if time.monotonic() - last_save > cfg.checkpoint_every_s:
+                self.save()
+                last_save = time.monotonic()
+        bar.close()
+        files = self.save(final=True)
+        last = self.history[-1] if self.history else {}
+        return {
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "last": last,
+            "files": files,
+        }
+
+    def _collect(self, obs):
+        """Roll out ``num_steps_per_env`` steps, then compute the GAE returns (rsl_rl)."""
+        alg, env = self.alg, self.env
+        stats = RolloutStats(env.num_envs)
+        with torch.inference_mode():
+            for _ in range(self.cfg.ppo.num_steps_per_env):
+                t0 = time.perf_counter()
+                actions = alg.act(obs)
+                t1 = time.perf_counter()
+                obs, rewards, dones, extras = env.step(actions)  # done envs come back reset
+                t2 = time.perf_counter()
+                alg.process_env_step(obs, rewards, dones, extras)
+                stats.add(rewards, dones, extras, act_s=t1 - t0, env_s=t2 - t1)
+                self._record_failures(extras["episodes"])
+            alg.compute_returns(obs)
+        return obs, stats
+
+    def _record_failures(self, episodes: list) -> None:
+        for _, failed, traj, step in episodes:
+            if failed and traj is not None:
+                self.sampler.record_failure(traj, step)
+
+    def _row(self, stats, losses, shift, ev, collect_s, update_s) -> dict:
+        """Build one CSV row: progress, episodes, rewards, errors, curricula, PPO diagnostics."""
+        steps = self.env.num_envs * self.cfg.ppo.num_steps_per_env
+        row = {
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "progress": self.progress,
+            **stats.summary(),
+        }
+        row.update({f"curriculum/{k}": v for k, v in self.curriculum.items()})
+        row.update({f"loss/{k}": float(v) for k, v in losses.items()})
+        row.update(shift)
+        row["explained_variance"] = ev
+        row["learning_rate"] = float(self.alg.learning_rate)
+        row["action_std"] = float(self.alg.get_policy().output_std.mean())
+        row.update(
+            {
+                "collect_s": collect_s,
+                "update_s": update_s,
+                "steps_per_s": steps / max(1e-9, collect_s + update_s),
+            }
+        )
+        return row
+
+    # --- logs ----------------------------------------------------------------------------------
+    def _log(self, row: dict) -> None:
+        self.history.append(row)
+        path = self.out_dir / LOG_FILE
+        new = not path.exists() or self.iteration == 1
+        with open(path, "w" if new else "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(row), extrasaction="ignore", restval="")
+            if new:
+                w.writeheader()
+            w.writerow(row)
+        if self.iteration % max(1, self.cfg.plot_every) == 0:
+            plot_training_curves(self.history, self.out_dir / CURVE_FILE)
+
+    def _write_config(self) -> None:
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        _write_json(self.out_dir / "config.json", to_primitive(self.cfg))
+        _write_json(self.out_dir / "metadata.json", self.metadata)
+
+    # --- checkpoints ---------------------------------------------------------------------------
+    def training_state(self) -> dict:
+        """Return the full training checkpoint dict (see ``checkpoint`` for the format)."""
+        alg = self.alg
+        return {
+            "format": ckpt_io.FORMAT,
+            "version": ckpt_io.VERSION,
+            "kind": ckpt_io.TRAINING,
+            "actor": alg.get_policy().state_dict(),
+            "critic": alg.critic.state_dict(),
+            "optimizer": alg.optimizer.state_dict(),
+            "learning_rate": float(alg.learning_rate),
+            "obs_normalizer": ckpt_io.normalizer_stats(alg.get_policy()),
+            "metadata": self.metadata,
+            "config": to_primitive(self.cfg),
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "progress": self.progress,
+            "sampler": {k: torch.from_numpy(v) for k, v in self.sampler.state_dict().items()},
+            "rng": {
+                "torch": torch.get_rng_state(),
+                "env": ckpt_io.numpy_rng_state(self.env.env.rng),
+                "player": ckpt_io.numpy_rng_state(self.player.rng),
+            },
+        }
+
+    def save(self, final: bool = False) -> dict[str, str]:
+        """Write ``train_state.pt``; at the end also the shipped policy and the curve."""
+        state = self.training_state()
+        files = {"train_state": str(ckpt_io.save_checkpoint(self.out_dir / TRAIN_STATE, state))}
+        if final:
+            policy = ckpt_io.policy_checkpoint(state)
+            files["policy"] = str(ckpt_io.save_checkpoint(self.out_dir / POLICY_FILE, policy))
+            if self.history:
+                files["curve"] = str(plot_training_curves(self.history, self.out_dir / CURVE_FILE))
+            files["log"] = str(self.out_dir / LOG_FILE)
+        return files
+
+    def load(self, path: Path) -> None:
+        """Resume from a training checkpoint: weights, optimiser, counters, sampler, RNG.
+
+        Env episodes restart from fresh resets (physics state is not saved).
+        """
+        ckpt = ckpt_io.load_checkpoint(path, ckpt_io.TRAINING)
+        ckpt_io.check_compatible(ckpt, Path(path), self.metadata, RESUME_FIELDS)
+        diff = ckpt_io.first_difference(ckpt["config"], to_primitive(self.cfg), "config")
+        if diff:
+            print(f"note: resuming with a changed config ({diff})", file=sys.stderr)
+        alg = self.alg
+        alg.get_policy().load_state_dict(ckpt["actor"])
+        alg.critic.load_state_dict(ckpt["critic"])
+        alg.optimizer.load_state_dict(ckpt["optimizer"])
+        alg.learning_rate = float(ckpt["learning_rate"])
+        for group in alg.optimizer.param_groups:
+            group["lr"] = alg.learning_rate
+        self.iteration, self.env_steps = int(ckpt["iteration"]), int(ckpt["env_steps"])
+        self.sampler.load_state_dict({k: v.numpy() for k, v in ckpt["sampler"].items()})
+        torch.set_rng_state(ckpt["rng"]["torch"])
+        ckpt_io.set_numpy_rng_state(self.env.env.rng, ckpt["rng"]["env"])
+        ckpt_io.set_numpy_rng_state(self.player.rng, ckpt["rng"]["player"])
+        self.history = read_log(self.out_dir / LOG_FILE)
+        self.curriculum = self._apply_curriculum(self.env)
+        self.env.reset()
+
+    def close(self) -> None:
+        """Release the env."""
+        self.env.close()
+
+
+class RolloutStats:
+    """Accumulate per-step logs and finished-episode returns over one rollout."""
+
+    def __init__(self, num_envs: int):
+        self.sums: dict[str, float] = {}
+        self.steps = 0
+        self.ret = np.zeros(num_envs)
+        self.returns: list[float] = []
+        self.lengths: list[int] = []
+        self.ended = {"failed": 0, "time_out": 0}
+        self.timing = {"act_s": 0.0, "env_s": 0.0}
+
+    def add(self, rewards, dones, extras, act_s: float, env_s: float) -> None:
+        """Add one step's rewards (N,), dones (N,) and extras."""
+        for k, v in extras["log"].items():
+            self.sums[k] = self.sums.get(k, 0.0) + v
+        self.steps += 1
+        self.ret += rewards.cpu().numpy()
+        done = dones.cpu().numpy().astype(bool)
+        ids = np.flatnonzero(done)
+        self.returns.extend(self.ret[ids].tolist())
+        self.lengths.extend(extras["episode_length"][ids].tolist())
+        self.ret[ids] = 0.0
+        self.timing["act_s"] += act_s
+        self.timing["env_s"] += env_s
+
+    def summary(self) -> dict[str, float]:
+        """Means over the rollout; terminations as the share of finished episodes per reason."""
+        n_ep = len(self.returns)
+        out = {
+            "episodes": n_ep,
+            "episode_return": float(np.mean(self.returns)) if n_ep else math.nan,
+            "episode_length": float(np.mean(self.lengths)) if n_ep else math.nan,
+        }
+        n = len(self.ret)
+        for key, total in self.sums.items():
+            group, name = key.strip("/").split("/", 1)
+            if group == "termination":
+                out[f"term/{name}"] = total * n / n_ep if n_ep else 0.0
+            elif group != "curriculum":
+                out[f"{'rew' if group == 'reward' else group}/{name}"] = total / self.steps
+        return {**out, **self.timing}
+
+
+def explained_variance(storage) -> float:
+    """Return 1 - Var(returns - values) / Var(returns) over the rollout (cleanrl's diagnostic)."""
+    v, r = storage.values.flatten(), storage.returns.flatten()
+    var = torch.var(r)
+    return float("nan") if var == 0 else float(1.0 - torch.var(r - v) / var)
+
+
+def policy_shift(alg: PPO) -> dict[str, float]:
+    """Return KL(old || new) and the clip fraction of the updated policy on the rollout batch."""
+    st, actor = alg.storage, alg.get_policy()
+    obs = st.observations.flatten(0, 1)
+    old = tuple(p.flatten(0, 1) for p in st.distribution_params)
+    with torch.inference_mode():
+        actor.distribution.update(actor.mlp(actor.get_latent(obs)))  # no sampling: keeps RNG
+        log_prob = actor.get_output_log_prob(st.actions.flatten(0, 1))
+        kl = actor.get_kl_divergence(old, actor.output_distribution_params).mean()
+        ratio = torch.exp(log_prob - st.actions_log_prob.flatten())
+        clip = ((ratio - 1.0).abs() > alg.clip_param).float().mean()
+    return {"approx_kl": float(kl), "clip_fraction": float(clip)}
+
+
+def read_log(path: Path) -> list[dict]:
+    """Read ``train_log.csv`` back as rows of floats (for the curve after a resume)."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return [
+            {k: float(v) if v not in ("", None) else math.nan for k, v in r.items()}
+            for r in csv.DictReader(f)
+        ]
+
+
+def plot_training_curves(rows: list[dict], path: Path) -> Path:
+    """Write a 2 x 3 PNG of the main curves against env steps; atomic replace."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = np.array([r["env_steps"] for r in rows], dtype=float)
+    panels = {
+        "episode return": ["episode_return"],
+        "episode length (steps)": ["episode_length"],
+        "tracking error": ["error/mpbpe", "error/g_mpbpe", "error/mpjpe"],
+        "losses": ["loss/value", "loss/surrogate"],
+        "curricula": [k for k in rows[-1] if k.startswith("curriculum/")],
+        "PPO": ["approx_kl", "clip_fraction", "explained_variance"],
+    }
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
+    for ax, (title, keys) in zip(axes.flat, panels.items(), strict=True):
+        for k in keys:
+            ax.plot(x, [r.get(k, math.nan) for r in rows], label=k.split("/")[-1])
+        ax.set_title(title)
+        ax.set_xlabel("env steps")
+        if len(keys) > 1:
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=80)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def _write_json(path: Path, obj: object) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    tmp.replace(path)
+
+
+def _check_motion_rate(library: MotionLibrary, dt: float) -> None:
+    """Refuse clips not at 1 / dt: the players advance one frame per policy step."""
+    if abs(library.fps * dt - 1.0) > 1e-6:
+        raise ValueError(
+            f"library '{library.name}' is at {library.fps} fps but the policy runs at "
+            f"{1 / dt:g} Hz; resample the clips or change env.decimation"
+        )

@@ -1,0 +1,232 @@
+"""Failure-weighted sampling of training trajectories for TrajectoryPlayer (layer: train).
+
+With probability ``aug_prob`` a reset draws a cross-skill edge (p, i, q, j, n_buffer) and plays
+the augmented trajectory skill p -> buffers -> skill q, starting a random ``lead`` steps before
+the hop (the paper's modified RSI, Sec. III-B). Otherwise it plays one skill from an adaptively
+sampled start frame (BeyondMimic adaptive sampling, HybridRobotics/whole_body_tracking
+``MotionCommand._adaptive_sampling``): each skill is cut into bins of ``bin_s`` seconds, failures
+are counted in the bin where the robot fell, the counts are smoothed by an EMA once per
+iteration, a kernel pulls probability a few bins back (so episodes start *before* the hard
+part), and bins are drawn from that mixed with a uniform share. Edges get the same failure
+weighting. Edges are a plain ``(E, 5)`` int array, so this module needs no graph API.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from switch_app.reference.frame import FrameTable
+from switch_app.reference.players import (
+    Trajectory,
+    augmented_trajectory,
+    single_skill_trajectory,
+)
+
+EDGE_COLUMNS = ("p", "i", "q", "j", "n_buffer")
+"""Edge array columns: source skill, its last frame, target skill, its first frame, buffers."""
+
+
+@dataclass(frozen=True)
+class SamplingCfg:
+    """Start-frame bins, failure weighting and the modified-RSI window."""
+
+    adaptive: bool = True
+    """Weight start bins and edges by recent failures; False = uniform."""
+    bin_s: float = 1.0
+    """Width of a start-frame bin, s of motion."""
+    uniform_ratio: float = 0.1
+    """Share of the sampling probability spread uniformly over all bins (or edges)."""
+    ema_alpha: float = 0.05
+    """Weight of one iteration's failure counts in the EMA."""
+    kernel_size: int = 3
+    """A failure in bin b also raises bins b-1 .. b-kernel_size+1 of the same skill."""
+    kernel_decay: float = 0.8
+    """Weight decay per bin of that kernel."""
+    lead_s: tuple[float, float] = (0.2, 1.0)
+    """Range of time before the cross-skill hop at which an augmented episode starts, s."""
+
+
+class AdaptiveTrajectorySampler:
+    """Callable ``sampler(rng) -> Trajectory`` for TrajectoryPlayer that learns from failures."""
+
+    def __init__(
+        self,
+        table: FrameTable,
+        edges: np.ndarray,
+        cfg: SamplingCfg,
+        dt: float,
+        buffers: bool = True,
+    ):
+        """Build the bins of ``table``'s skills; ``edges`` is (E, 5), see ``EDGE_COLUMNS``."""
+        self.table, self.cfg = table, cfg
+        self.edges = _checked_edges(table, edges, buffers)
+        self.aug_prob = 0.0
+        self.lead_steps = tuple(max(1, round(s / dt)) for s in cfg.lead_s)
+        per_skill = [max(1, int(np.ceil(n * dt / cfg.bin_s))) for n in table.skill_len]
+        self.bins_per_skill = np.array(per_skill)
+        self.bin_skill = np.repeat(np.arange(len(per_skill)), per_skill)
+        self._first_bin = np.concatenate([[0], np.cumsum(per_skill)[:-1]]).astype(np.int64)
+        # Bin k of a skill with n frames starts at k * (n - 1) // nb (the last frame never starts).
+        last = np.maximum(1, table.skill_len - 1)
+        k = np.concatenate([np.arange(n) for n in per_skill])
+        nb, span = self.bins_per_skill[self.bin_skill], last[self.bin_skill]
+        self.bin_lo = k * span // nb
+        self.bin_hi = np.maximum((k + 1) * span // nb, self.bin_lo + 1)
+        self.bin_fail = np.zeros(len(self.bin_skill))
+        self.edge_fail = np.zeros(len(self.edges))
+        self._bin_new = np.zeros_like(self.bin_fail)
+        self._edge_new = np.zeros_like(self.edge_fail)
+        self._edge_of = {self._hop(e): k for k, e in enumerate(self.edges)}
+        self._update_probs()
+
+    # --- sampling ----------------------------------------------------------------------------
+    def __call__(self, rng: np.random.Generator) -> Trajectory:
+        """Draw one trajectory: augmented with probability ``aug_prob``, else single-skill."""
+        if len(self.edges) and rng.random() < self.aug_prob:
+            p, i, q, j, n = (
+                int(v) for v in self.edges[rng.choice(len(self.edges), p=self.edge_probs)]
+            )
+            lead = int(rng.integers(self.lead_steps[0], self.lead_steps[1] + 1))
+            return augmented_trajectory(self.table, p, i, q, j, n, lead)
+        b = int(rng.choice(len(self.bin_skill), p=self.bin_probs))
+        start = int(rng.integers(self.bin_lo[b], self.bin_hi[b]))
+        return single_skill_trajectory(self.table, int(self.bin_skill[b]), start)
+
+    def bin_of(self, skill: int, local_frame: int) -> int:
+        """Return the global bin id holding a local frame of ``skill``."""
+        first = int(self._first_bin[skill])
+        lo = self.bin_lo[first : first + int(self.bins_per_skill[skill])]
+        return first + max(0, int(np.searchsorted(lo, local_frame, side="right")) - 1)
+
+    def _hop(self, edge: np.ndarray) -> tuple[int, int]:
+        p, i, q, j = (int(v) for v in edge[:4])
+        return self.table.frame_id(p, i), self.table.frame_id(q, j)
+
+    # --- feedback ----------------------------------------------------------------------------
+    def record_failure(self, traj: Trajectory, step: int) -> None:
+        """Count a failure at ``step`` of ``traj``: after a hop it is the edge's, else the bin's."""
+        step = min(int(step), len(traj.frames) - 1)
+        if traj.transition >= 0 and step >= traj.transition:
+            hop = (int(traj.frames[traj.transition - 1]), int(traj.frames[traj.transition]))
+            k = self._edge_of.get(hop)
+            if k is not None:
+                self._edge_new[k] += 1
+            return
+        g = int(traj.frames[step])
+        s = int(self.table.skill_of[g])
+        self._bin_new[self.bin_of(s, g - int(self.table.skill_start[s]))] += 1
+
+    def update(self) -> None:
+        """Fold this iteration's failure counts into the EMA and refresh the probabilities."""
+        a = self.cfg.ema_alpha
+        self.bin_fail = (1 - a) * self.bin_fail + a * self._bin_new
+        self.edge_fail = (1 - a) * self.edge_fail + a * self._edge_new
+        self._bin_new[:] = 0
+        self._edge_new[:] = 0
+        self._update_probs()
+
+    def _update_probs(self) -> None:
+        on = self.cfg.adaptive
+        self.bin_probs = _mix(
+            self._smoothed_bin_fail() if on else None, len(self.bin_fail), self.cfg
+        )
+        self.edge_probs = _mix(self.edge_fail if on else None, len(self.edges), self.cfg)
+
+    def _smoothed_bin_fail(self) -> np.ndarray:
+        """Apply the look-back kernel within each skill: w[b] = sum_k decay^k fail[b + k]."""
+        out = np.zeros_like(self.bin_fail)
+        start = 0
+        for nb in self.bins_per_skill:
+            f = self.bin_fail[start : start + nb]
+            for k in range(min(self.cfg.kernel_size, nb)):
+                out[start : start + nb - k] += self.cfg.kernel_decay**k * f[k:]
+            start += nb
+        return out
+
+    # --- state (checkpoints) -----------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Return the EMA failure counts (numpy arrays)."""
+        return {"bin_fail": self.bin_fail.copy(), "edge_fail": self.edge_fail.copy()}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore EMA failure counts saved by ``state_dict`` (shapes must match)."""
+        for key in ("bin_fail", "edge_fail"):
+            v = np.asarray(state[key], dtype=np.float64)
+            if v.shape != getattr(self, key).shape:
+                raise ValueError(
+                    f"sampler state '{key}' has shape {v.shape}, expected "
+                    f"{getattr(self, key).shape} (different library or edges)"
+                )
+            setattr(self, key, v)
+        self._update_probs()
+
+
+def _mix(weights: np.ndarray | None, n: int, cfg: SamplingCfg) -> np.ndarray:
+    """Return (n,) probabilities: failures normalised, mixed with ``uniform_ratio`` uniform."""
+    if n == 0:
+        return np.zeros(0)
+    uniform = np.full(n, 1.0 / n)
+    if weights is None or weights.sum() <= 0:
+        return uniform
+    return (1 - cfg.uniform_ratio) * weights / weights.sum() + cfg.uniform_ratio * uniform
+
+
+def _checked_edges(table: FrameTable, edges: np.ndarray, buffers: bool) -> np.ndarray:
+    """Validate an (E, 5) edge array against the table; zero the buffers when they are off."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, len(EDGE_COLUMNS)).copy()
+    n_skills = len(table.skill_len)
+    for row in e:
+        p, i, q, j, n = (int(v) for v in row)
+        ok = 0 <= p < n_skills and 0 <= q < n_skills and n >= 0
+        ok = ok and 0 <= i < table.skill_len[p] and 0 <= j < table.skill_len[q]
+        if not ok:
+            raise ValueError(
+                f"edge {row.tolist()} ({', '.join(EDGE_COLUMNS)}) is out of range "
+                f"for a library of skill lengths {table.skill_len.tolist()}"
+            )
+    if not buffers:
+        e[:, 4] = 0
+    return e
+
+
+def nearest_pose_edges(
+    table: FrameTable,
+    per_pair: int = 4,
+    joint_speed: float = 2.0,
+    dt: float = 0.02,
+    max_buffer: int = 25,
+    seed: int = 0,
+) -> np.ndarray:
+    """Return simple edges (E, 5) without a skill graph (tests, quick experiments).
+
+    For every ordered pair of skills, ``per_pair`` random source frames i are matched to the
+    target frame j with the closest joint pose; buffers cover the largest joint gap at
+    ``joint_speed`` rad/s.
+    """
+    rng = np.random.default_rng(seed)
+    rows = []
+    for p in range(len(table.skill_len)):
+        for q in range(len(table.skill_len)):
+            if p == q:
+                continue
+            qj = table.joint_pos[table.skill_start[q] : table.skill_start[q] + table.skill_len[q]]
+            for i in rng.integers(0, max(1, table.skill_len[p] - 1), per_pair):
+                gap = np.abs(qj[:-1] - table.joint_pos[table.frame_id(p, int(i))]).max(-1)
+                j = int(np.argmin(gap))
+                n = min(max_buffer, int(np.ceil(gap[j] / (joint_speed * dt))))
+                rows.append((p, int(i), q, j, n))
+    return np.array(rows, dtype=np.int64).reshape(-1, len(EDGE_COLUMNS))
+
+
+def edges_from_graph(graph) -> np.ndarray:
+    """Return a SkillGraph's transitions as an (E, 5) edge array (``EDGE_COLUMNS``).
+
+    Duck-typed on ``trans_src``/``trans_dst`` (flat frame ids, skills in library order, as in
+    FrameTable), ``trans_num_buffers``, ``frame_skill`` and ``frame_index``.
+    """
+    s, d = np.asarray(graph.trans_src), np.asarray(graph.trans_dst)
+    fs, fi = np.asarray(graph.frame_skill), np.asarray(graph.frame_index)
+    cols = (fs[s], fi[s], fs[d], fi[d], np.asarray(graph.trans_num_buffers))
+    return np.stack(cols, axis=1).astype(np.int64).reshape(-1, len(EDGE_COLUMNS))

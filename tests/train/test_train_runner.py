@@ -1,0 +1,142 @@
+"""Training smoke run, VecEnv contract, checkpoint round trip, refusals and seeding (STYLE 28)."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+import torch
+from tiny_run import NUM_ENVS, TINY_EDGES, tiny_cfg, tiny_library
+
+from switch_app.sim.observations import ObsCfg
+from switch_app.train.checkpoint import CheckpointError, load_checkpoint
+from switch_app.train.runner import LOG_FILE, POLICY_FILE, TRAIN_STATE, Runner
+
+
+@pytest.fixture(scope="module")
+def library():
+    return tiny_library()
+
+
+def params(runner):
+    return {k: v.clone() for k, v in runner.alg.get_policy().state_dict().items()}
+
+
+@pytest.fixture(scope="module")
+def trained(library, tmp_path_factory):
+    """A 2-iteration run; returns (runner, parameters before training, out dir)."""
+    out = tmp_path_factory.mktemp("run")
+    runner = Runner(tiny_cfg(iterations=2), library, TINY_EDGES, out)
+    before = params(runner)
+    runner.learn()
+    yield runner, before, out
+    runner.close()
+
+
+def test_vecenv_contract(trained):
+    env = trained[0].env
+    obs = env.get_observations()
+    assert set(obs.keys()) == {"actor", "critic"} and obs["actor"].dtype == torch.float32
+    obs, rew, done, extras = env.step(torch.zeros(NUM_ENVS, 29))
+    assert rew.shape == (NUM_ENVS,) and done.shape == (NUM_ENVS,)
+    assert extras["time_outs"].dtype == torch.bool
+    log = extras["log"]
+    assert {"/reward/body_pos", "/error/mpbpe", "/termination/body_pos"} <= set(log)
+    assert log["/curriculum/termination_threshold"] == pytest.approx(env.env.termination_threshold)
+
+
+def test_two_iterations_change_parameters_and_log(trained):
+    runner, before, out = trained
+    after = params(runner)
+    assert runner.iteration == 2 and runner.env_steps == 2 * NUM_ENVS * 8
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+    rows = list(csv.DictReader(open(out / LOG_FILE)))
+    assert len(rows) == 2
+    for key in (
+        "rew/action_rate",
+        "error/mpbpe",
+        "term/body_pos",
+        "curriculum/aug_prob",
+        "approx_kl",
+        "clip_fraction",
+        "explained_variance",
+        "loss/value",
+        "steps_per_s",
+    ):
+        assert key in rows[0]
+    assert (out / "training_curve.png").stat().st_size > 0
+
+
+def test_save_load_restores_weights_iteration_normaliser(trained, library, tmp_path):
+    runner, _, out = trained
+    fresh = Runner(tiny_cfg(iterations=2), library, TINY_EDGES, tmp_path)
+    fresh.load(out / TRAIN_STATE)
+    for k, v in runner.alg.get_policy().state_dict().items():
+        assert torch.equal(v, fresh.alg.get_policy().state_dict()[k]), k
+    a, b = runner.alg.get_policy().obs_normalizer, fresh.alg.get_policy().obs_normalizer
+    assert torch.equal(a._mean, b._mean) and torch.equal(a._std, b._std) and a.count == b.count > 0
+    assert (fresh.iteration, fresh.env_steps) == (runner.iteration, runner.env_steps)
+    s0, s1 = runner.alg.optimizer.state_dict()["state"], fresh.alg.optimizer.state_dict()["state"]
+    assert s0.keys() == s1.keys() and all(
+        torch.equal(s0[k]["exp_avg"], s1[k]["exp_avg"]) for k in s0
+    )
+    fresh.close()
+
+
+def test_policy_checkpoint_is_small_and_has_no_optimiser(trained):
+    ckpt = load_checkpoint(trained[2] / POLICY_FILE, kind="policy")
+    assert "optimizer" not in ckpt and "critic" not in ckpt
+    meta = ckpt["metadata"]
+    assert meta["obs_dim"] == ckpt["obs_normalizer"]["mean"].shape[0]
+    assert len(meta["action"]["joint_names"]) == 29 and len(meta["robot_hash"]) == 64
+
+
+def test_mismatched_layout_is_refused(trained, library, tmp_path):
+    cfg = tiny_cfg(obs=ObsCfg(history=2))
+    other = Runner(cfg, library, TINY_EDGES, tmp_path)
+    path = trained[2] / TRAIN_STATE
+    with pytest.raises(CheckpointError, match=r"train_state\.pt.*obs_layout\.cfg\.history"):
+        other.load(path)
+    other.close()
+
+
+def test_truncated_checkpoint_raises_clear_error(trained, tmp_path):
+    data = (trained[2] / TRAIN_STATE).read_bytes()
+    bad = tmp_path / "cut.pt"
+    bad.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match=r"cut\.pt: cannot read checkpoint \(truncated"):
+        load_checkpoint(bad)
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="junk.pt"):
+        load_checkpoint(junk)
+
+
+def test_same_seed_gives_same_first_iteration(library, tmp_path):
+    rows, weights = [], []
+    for k in range(2):
+        r = Runner(tiny_cfg(iterations=1), library, TINY_EDGES, tmp_path / str(k))
+        r.learn()
+        rows.append(r.history[0])
+        weights.append(params(r))
+        r.close()
+    for key in ("loss/value", "loss/surrogate", "approx_kl", "rew/body_pos", "error/mpbpe"):
+        assert rows[0][key] == rows[1][key], key
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+
+
+def test_onnx_export_matches_the_actor(trained, tmp_path):
+    ort = pytest.importorskip("onnxruntime")
+    import numpy as np
+    from tensordict import TensorDict
+
+    from switch_app.train.export import actor_from_checkpoint, export_onnx
+
+    path = export_onnx(trained[2] / POLICY_FILE, tmp_path / "policy.onnx")
+    x = np.random.default_rng(0).normal(size=(3, trained[0].metadata["obs_dim"])).astype(np.float32)
+    y = ort.InferenceSession(str(path)).run(None, {"obs": x})[0]
+    actor = actor_from_checkpoint(load_checkpoint(trained[2] / POLICY_FILE))
+    with torch.inference_mode():
+        z = actor(TensorDict({"actor": torch.from_numpy(x)}, batch_size=[3])).numpy()
+    np.testing.assert_allclose(y, z, atol=1e-4)
+    assert (tmp_path / "metadata.json").exists()

@@ -1,0 +1,102 @@
+"""Adaptive start-frame sampler: failures raise their bin's probability; edges and modified RSI."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from tiny_run import TINY_EDGES, tiny_library
+
+from switch_app.reference.frame import FrameTable
+from switch_app.reference.players import single_skill_trajectory
+from switch_app.train.sampling import AdaptiveTrajectorySampler, SamplingCfg, nearest_pose_edges
+
+
+@pytest.fixture(scope="module")
+def table():
+    return FrameTable(tiny_library())
+
+
+def make(table, **kw):
+    # 60 frames at dt 0.02 = 1.2 s; bins of 0.4 s -> 3 bins per skill, 6 in all.
+    cfg = SamplingCfg(bin_s=0.4, ema_alpha=1.0, kernel_size=1, **kw)
+    return AdaptiveTrajectorySampler(table, TINY_EDGES, cfg, dt=0.02)
+
+
+def test_bins_partition_each_skill(table):
+    s = make(table)
+    assert s.bins_per_skill.tolist() == [3, 3]
+    # 59 possible start frames (the last frame never starts): [0, 19), [19, 39), [39, 59)
+    assert s.bin_lo[:3].tolist() == [0, 19, 39] and s.bin_hi[:3].tolist() == [19, 39, 59]
+    assert s.bin_of(1, 45) == 5 and s.bin_of(0, 0) == 0
+    np.testing.assert_allclose(s.bin_probs, np.full(6, 1 / 6))
+
+
+def test_failures_raise_their_bins_probability(table):
+    s = make(table, uniform_ratio=0.1)
+    traj = single_skill_trajectory(table, 1, 0)
+    for _ in range(3):
+        s.record_failure(traj, 45)  # skill 1, frame 45 -> bin 5
+    s.update()
+    # All failures in bin 5: p = 0.9 * 1 + 0.1 / 6 there, 0.1 / 6 elsewhere.
+    assert s.bin_probs[5] == pytest.approx(0.9 + 0.1 / 6)
+    assert s.bin_probs[0] == pytest.approx(0.1 / 6)
+    rng = np.random.default_rng(0)
+    starts = [s(rng) for _ in range(200)]
+    in_bin5 = [t.frames[0] == table.skill_start[1] and 39 <= t.start < 59 for t in starts]
+    assert np.mean(in_bin5) > 0.8
+
+
+def test_kernel_pulls_probability_to_earlier_bins(table):
+    s = AdaptiveTrajectorySampler(
+        table,
+        TINY_EDGES,
+        SamplingCfg(bin_s=0.4, ema_alpha=1.0, kernel_size=2, kernel_decay=0.5),
+        0.02,
+    )
+    s.record_failure(single_skill_trajectory(table, 0, 0), 50)  # bin 2
+    s.update()
+    # weights: bin 2 -> 1, bin 1 -> 0.5 (decay), bin 3 (other skill) -> 0
+    w = (s.bin_probs - 0.1 / 6) / 0.9
+    np.testing.assert_allclose(w[:4], [0.0, 1 / 3, 2 / 3, 0.0], atol=1e-12)
+
+
+def test_augmented_start_lead_and_edge_failures(table):
+    s = make(table)
+    s.aug_prob = 1.0
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        t = s(rng)
+        assert t.transition in (31, 21)  # i + 1 of either edge
+        assert 10 <= t.transition - t.start <= 50  # lead 0.2 .. 1.0 s at 50 Hz
+    t = s(rng)
+    s.record_failure(t, t.transition + 1)  # after the hop: the edge's failure
+    s.update()
+    k = 0 if t.transition == 31 else 1
+    assert s.edge_probs[k] > s.edge_probs[1 - k]
+    assert np.allclose(s.bin_probs, 1 / 6)
+
+
+def test_buffers_off_zeroes_buffer_counts_and_bad_edges_are_refused(table):
+    s = AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(), 0.02, buffers=False)
+    assert s.edges[:, 4].tolist() == [0, 0]
+    with pytest.raises(ValueError, match="out of range"):
+        AdaptiveTrajectorySampler(table, np.array([[0, 60, 1, 0, 0]]), SamplingCfg(), 0.02)
+    e = nearest_pose_edges(table, per_pair=2)
+    assert e.shape == (4, 5) and set(e[:, 0]) == {0, 1}
+
+
+def test_edges_from_graph_maps_flat_frames_to_skill_frames():
+    from types import SimpleNamespace
+
+    from switch_app.train.sampling import edges_from_graph
+
+    # Two skills of 60 frames: flat frame 30 = (0, 30), flat 70 = (1, 10).
+    skill, index = np.repeat([0, 1], 60), np.concatenate([np.arange(60), np.arange(60)])
+    g = SimpleNamespace(
+        trans_src=np.array([30, 80]),
+        trans_dst=np.array([70, 40]),
+        trans_num_buffers=np.array([3, 0]),
+        frame_skill=skill,
+        frame_index=index,
+    )
+    assert edges_from_graph(g).tolist() == [[0, 30, 1, 10, 3], [1, 20, 0, 40, 0]]
