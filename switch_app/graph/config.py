@@ -1,0 +1,76 @@
+"""GraphCfg: every setting that shapes a skill graph and so its cache key (layer: graph)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+BufferRule = Literal["skillmimic", "linear", "none"]
+
+
+@dataclass(frozen=True)
+class GraphCfg:
+    """Skill-graph construction settings (features, cross-skill edges, buffers, costs).
+
+    Distances are in the units of the paper's d: rad for joint positions, rad/s for joint
+    velocities and m for body positions, summed as L1 norms (each term times its scale).
+    """
+
+    joint_pos_scale: float = 1.0
+    """Weight of ||q_m - q_n||_1 in d (1 / rad); the paper's plain sum uses 1."""
+    joint_vel_scale: float = 1.0
+    """Weight of ||qdot_m - qdot_n||_1 in d (s / rad); the paper uses 1."""
+    body_pos_scale: float = 1.0
+    """Weight of ||p_m - p_n||_1 over the tracked bodies' local positions in d (1 / m)."""
+    neighbours_per_skill: int = 1
+    """Nearest frames kept per (source frame, other skill) pair; the paper keeps 1."""
+    source_stride: int = 5
+    """Only every ``source_stride``-th frame of a skill (and its last) sources cross-skill
+    edges, in frames (5 frames = 0.1 s at 50 fps)."""
+    max_distance: float = 100.0
+    """Cross-skill edges with d above this are dropped (d units); ``inf`` keeps all. The
+    default is the gap at which the default buffer rule reaches its cap."""
+    max_root_height_gap: float = 0.25
+    """Cross-skill edges whose root (pelvis) heights differ by more than this are dropped (m);
+    ``inf`` disables the gate. The paper's d weighs 1 m of height like 1 rad of one joint, so a
+    lying frame and a standing one can be "near" (d ~ 18 in the built-in library); no buffer of
+    at most ``max_buffer_nodes`` steps bridges such a gap, a get-up skill must."""
+    buffer_rule: BufferRule = "skillmimic"
+    """How many buffer nodes a gap d gets: ``skillmimic`` (s = 10**(-d / buffer_distance_scale),
+    N = 0 if s > 0.5 else min(-floor(log10 s), max_buffer_nodes)), ``linear``
+    (N = ceil((d - buffer_free_distance) / buffer_distance_scale)) or ``none``."""
+    buffer_distance_scale: float = 10.0
+    """Distance per buffer node (d units): one decade of similarity for ``skillmimic``, one
+    node for ``linear``."""
+    buffer_free_distance: float = 3.0
+    """``linear`` rule only: gaps up to this distance get no buffer nodes (d units)."""
+    max_buffer_nodes: int = 10
+    """Cap on buffer nodes per cross-skill edge (steps; 10 steps = 0.2 s at 50 fps)."""
+    switch_penalty: float = 10.0
+    """lambda_sw: deployment cost added to every cross-skill hop (in consecutive-step units,
+    as c = 1 per consecutive edge)."""
+    count_buffer_steps: bool = True
+    """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
+    costs 1 like a consecutive step) when True, and d + lambda_sw when False."""
+
+    def __post_init__(self) -> None:
+        if self.neighbours_per_skill < 1 or self.source_stride < 1:
+            raise ValueError("neighbours_per_skill and source_stride must be >= 1")
+        if self.max_buffer_nodes < 0 or self.buffer_distance_scale <= 0:
+            raise ValueError("max_buffer_nodes must be >= 0 and buffer_distance_scale > 0")
+        if self.switch_penalty < 0 or math.isnan(self.max_distance):
+            raise ValueError("switch_penalty must be >= 0 and max_distance a number")
+        if self.buffer_rule not in ("skillmimic", "linear", "none"):
+            raise ValueError(f"unknown buffer_rule '{self.buffer_rule}'")
+
+    def to_json(self) -> str:
+        """Return a canonical JSON form (sorted keys) used in the cache key."""
+        return json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+    @staticmethod
+    def from_json(text: str) -> GraphCfg:
+        """Rebuild a config written by :meth:`to_json`."""
+        return GraphCfg(**json.loads(text))
