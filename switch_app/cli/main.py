@@ -17,7 +17,7 @@ from typing import Annotated, Any, Union
 
 import tyro
 
-from switch_app.cli import motions, train
+from switch_app.cli import graph, motions, train
 from switch_app.motion.clip import MotionError
 
 Command = tuple[type, Callable[[Any], object]]
@@ -36,6 +36,7 @@ class CommandGroup:
 
 COMMANDS: dict[str, Command | CommandGroup] = {
     "motions": CommandGroup(motions.DESCRIPTION, motions.SUBCOMMANDS),
+    "graph": CommandGroup(graph.DESCRIPTION, graph.SUBCOMMANDS),
     "train": (train.TrainCommandConfig, train.run_train),
 }
 """Top-level name -> command or group; see the module docstring to add one."""

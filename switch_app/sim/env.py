@@ -56,8 +56,8 @@ class EnvCfg:
     termination: TerminationCfg = field(default_factory=TerminationCfg)
     soft_limit_factor: float = 0.9
     """Fraction of joint, velocity and torque ranges that counts as within limits."""
-    balance_prior: prior_terms.BalancePriorCfg | None = None
-    """Analytic ankle/torso balance corrections added to the targets (None disables)."""
+    balance_prior: prior_terms.BalancePriorCfg = field(default_factory=prior_terms.BalancePriorCfg)
+    """Analytic ankle/torso balance corrections added to the targets (``enabled`` switch)."""
     init_noise: float = 0.0
     """Std of joint-position noise at reset, rad."""
     seed: int = 0
@@ -201,7 +201,7 @@ class TrackingEnv:
         """PD targets (N, 29) for an action: residual around the reference or the default pose."""
         base = ref.joint_pos if self.cfg.action_mode == "residual" else self.default_joint_pos
         out = base + self.action_scale * action
-        if self.cfg.balance_prior is not None:
+        if self.cfg.balance_prior.enabled:
             out = out + prior_terms.balance_correction(
                 self.robot_state(), ref, self._prior_idx, self.cfg.balance_prior
             )

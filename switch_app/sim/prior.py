@@ -27,6 +27,8 @@ from switch_app.sim.state import RobotState, vec_to_local
 class BalancePriorCfg:
     """Gains of the balance prior (rad of target per unit error)."""
 
+    enabled: bool = True
+    """Add the corrections (measured: longer episodes and lower error early in training)."""
     com_gain: float = 20.0
     """Ankle target per metre of COM-over-feet error, rad/m."""
     com_vel_gain: float = 2.0
