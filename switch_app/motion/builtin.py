@@ -1,0 +1,408 @@
+"""The built-in skill library, authored as keyframes + IK in code (layer: motion).
+
+Seven skills for the G1 at 50 fps, in this order: stand, walk, kick, kungfu, dance, lie_down,
+get_up. They are what a fresh clone trains and runs on, so they are built to be easy to
+track: slow, quasi-static (the COM is moved over the stance foot before the other foot
+lifts), feet placed flat and never sliding (see ``keyframes`` for the IK channels). stand,
+walk, kick, kungfu and dance start and end in ``g1.default_qpos()`` (walk ends 0.45 m
+further forward); lie_down starts there and ends lying on the back, legs straight; get_up
+starts from lie_down's last frame and ends standing. The two ground skills are the only
+ones not statically balanced throughout: while the seat lowers to / lifts off the floor the
+COM is up to ~5 cm behind the heels. ``foot contact`` labels are geometric (lowest foot point
+within 1.5 cm of the floor). Building is deterministic; the result is cached in memory only.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from switch_app.motion.clip import MotionClip
+from switch_app.motion.keyframes import (
+    FLOOR_GROUPS,
+    PLANTED_W,
+    Timeline,
+    clip_from_timeline,
+    foot_poses,
+    pelvis_pose,
+    standing_channels,
+)
+from switch_app.motion.library import MotionLibrary
+from switch_app.robot import g1
+
+FPS = 50.0
+SKILL_NAMES = ("stand", "walk", "kick", "kungfu", "dance", "lie_down", "get_up")
+"""Built-in skills in library order."""
+
+# -- standing ----------------------------------------------------------------------------
+FOOT_CENTRE = np.array([0.032, 0.0])
+"""Balance point of a foot relative to its ankle body, horizontal, m: where the default
+stance puts the COM (the foot outline's centre is 6 mm further forward)."""
+BALANCE_TOWARD = 0.9
+"""Fraction of the way from mid-feet to the stance foot the COM goes before a foot lifts:
+fully over the foot, the lifted leg would lean out further than the ankle roll allows."""
+PLANTED = PLANTED_W
+"""IK weight of a foot's position, and of its orientation while it is on the floor."""
+AIR_ROT_WEIGHT = 0.3
+"""IK weight of a lifted foot's orientation: loose, so a swinging leg need not stay flat."""
+LIFT = 0.05
+"""Swing-foot clearance, m: the foot rises straight up, moves, and comes straight down."""
+WALK_DIP = 0.035
+"""How much lower the pelvis is while walking than standing, m."""
+HORSE_DEPTH = 0.2
+"""How much the pelvis sinks in the horse stance, m."""
+
+# -- ground ------------------------------------------------------------------------------
+SQUAT_HEIGHT = 0.40
+"""Pelvis height in the balanced squat of lie_down/get_up, m."""
+SIT_BACK = 0.18
+"""How far behind the ankles the pelvis sits on the floor, m."""
+SIT_PITCH = -0.6
+"""Pelvis pitch target sitting on the floor (leaning back), rad."""
+LIE_PITCH = -1.35
+"""Pelvis pitch approaching lying on the back; the floor tasks settle the rest, rad."""
+FOOT_RAISE = 0.06
+"""How high lying feet lift off the floor to move without sliding, m."""
+GROUND_W = np.array([30.0, 30.0, 30.0, 30.0, 30.0, 30.0])
+"""IK weights (x y z, rotation about x y z) of the pelvis pose on the ground: it leads."""
+SEATED_W = np.array([30.0, 30.0, 0.0, 30.0, 30.0, 30.0])
+"""Pelvis weights once the seat rests on the floor: its floor task sets the height."""
+LYING_W = np.array([30.0, 30.0, 0.0, 30.0, 1.0, 30.0])
+"""Pelvis weights lying on the back: floor tasks set height and pitch; roll and yaw held."""
+LYING_POSTURE_W = np.array([1.0, 3.0, 3.0])
+"""Posture weights (legs, waist, arms) while the lying legs move in the air: a foot
+position task leaves a leg three free dofs, and a firmer posture keeps them in place."""
+
+
+def posture(base: np.ndarray | None = None, **joints: float) -> np.ndarray:
+    """Return a (29,) joint pose: ``base`` (default stance) with named joints set.
+
+    Joint names drop the ``_joint`` suffix, e.g. ``posture(left_knee=1.2)``.
+    """
+    names = g1.robot_cfg().joint_names
+    q = (g1.robot_cfg().default_joint_pos if base is None else base).copy()
+    for k, v in joints.items():
+        q[names.index(f"{k}_joint")] = v
+    return q
+
+
+def arms(
+    base: np.ndarray, side: str, pitch: float, roll: float, yaw: float, elbow: float
+) -> np.ndarray:
+    """Return ``base`` with one arm's shoulder pitch/roll/yaw and elbow set (roll mirrored)."""
+    s = "left" if side == "l" else "right"
+    r = roll if side == "l" else -roll
+    kw = {f"{s}_shoulder_pitch": pitch, f"{s}_shoulder_roll": r, f"{s}_shoulder_yaw": yaw}
+    return posture(base, **kw, **{f"{s}_elbow": elbow})
+
+
+def _support_centre(tl: Timeline, side: str) -> np.ndarray:
+    """Return the horizontal centre of a foot's support at the timeline's last key."""
+    return tl.value(f"{side}foot")[:2] + FOOT_CENTRE
+
+
+def shift_com(tl: Timeline, duration: float, side: str | None, toward: float = 1.0) -> None:
+    """Move the COM over one foot (``side`` 'l'/'r') or midway between both (None)."""
+    mid = 0.5 * (_support_centre(tl, "l") + _support_centre(tl, "r"))
+    if side is None:
+        tl.move(duration, com=mid)
+        return
+    tl.move(duration, com=mid + toward * (_support_centre(tl, side) - mid))
+
+
+def step(
+    tl: Timeline,
+    side: str,
+    dxy: tuple[float, float],
+    times: tuple[float, float, float] = (0.3, 0.45, 0.3),
+) -> None:
+    """Lift one foot straight up, move it by ``dxy`` and set it down flat (the COM stays).
+
+    The foot may tilt while it travels (its orientation task relaxes to AIR_ROT_WEIGHT) and
+    is flat again before it comes down.
+    """
+    foot, w = f"{side}foot", f"w_{side}foot"
+    up = tl.value(foot)
+    up[2] += LIFT
+    tl.move(times[0], **{foot: up, w: [PLANTED, AIR_ROT_WEIGHT]})
+    up[:2] += dxy
+    tl.move(times[1], **{foot: up, w: [PLANTED, PLANTED]})
+    up[2] -= LIFT
+    tl.move(times[2], **{foot: up})
+
+
+def stand() -> MotionClip:
+    """Build quiet standing: a small COM sway and slow breathing-like arm motion, 4 s."""
+    tl = Timeline(standing_channels())
+    q0, c0, p0 = tl.value("joints"), tl.value("com"), tl.value("pelvis")
+    sway = [(0.012, 0.006), (-0.008, -0.008), (0.006, 0.01), (0.0, 0.0)]
+    tl.wait(0.3)
+    for i, (dx, dy) in enumerate(sway):
+        breathe = 0.04 * (1 - 2 * (i % 2)) if i < 3 else 0.0
+        q = posture(q0, left_shoulder_pitch=q0[15] + breathe, right_shoulder_pitch=q0[22] + breathe)
+        p = p0 + np.array([0, 0, -0.006 * (i < 3) * (i % 2 == 0), 0, 0, 0])
+        tl.move(0.85, com=c0 + [dx, dy], joints=q, pelvis=p)
+    tl.wait(0.3)
+    return clip_from_timeline("stand", tl, FPS, tags=("idle",))
+
+
+def walk() -> MotionClip:
+    """Build four slow steps forward (0.15 m apart) with quasi-static weight shifts, ~8 s."""
+    tl = Timeline(standing_channels())
+    q0, p0 = tl.value("joints"), tl.value("pelvis")
+    tl.wait(0.3)
+    # Walk on slightly more bent knees: the swing leg needs the reach to lift behind the body.
+    tl.move(0.6, pelvis=p0 - [0, 0, WALK_DIP, 0, 0, 0], advance=False)
+    for side, dx in (("l", 0.15), ("r", 0.30), ("l", 0.30), ("r", 0.15)):
+        stance = "r" if side == "l" else "l"
+        swing = 0.15 if side == "l" else -0.15  # the arm opposite the swing leg goes forward
+        q = posture(q0, left_shoulder_pitch=0.2 + swing, right_shoulder_pitch=0.2 - swing)
+        tl.move(0.6, joints=q, advance=False)
+        shift_com(tl, 0.6, stance, toward=BALANCE_TOWARD)
+        step(tl, side, (dx, 0.0))
+    tl.move(0.7, joints=q0, pelvis=p0, advance=False)
+    shift_com(tl, 0.7, None)
+    tl.wait(0.3)
+    return clip_from_timeline("walk", tl, FPS, tags=("locomotion",))
+
+
+def _lifted(tl: Timeline, side: str, dz: float = LIFT) -> np.ndarray:
+    """Return a foot's last pose raised straight up by ``dz``."""
+    f = tl.value(f"{side}foot")
+    f[2] += dz
+    return f
+
+
+def kick() -> MotionClip:
+    """Build a slow right front kick from a balanced left stance: chamber, extend, ~6 s."""
+    tl = Timeline(standing_channels())
+    q0, p0, rest = tl.value("joints"), tl.value("pelvis"), tl.value("rfoot")
+    guard = arms(arms(q0, "l", -0.4, 0.25, 0.0, 0.2), "r", 0.3, 0.25, 0.0, 0.5)
+    tl.wait(0.3)
+    tl.move(0.8, joints=guard, pelvis=p0 - [0, 0, 0.03, 0, 0, 0], advance=False)
+    shift_com(tl, 0.8, "l", toward=BALANCE_TOWARD)
+    up = _lifted(tl, "r", 0.1)
+    tl.move(0.4, rfoot=up, w_rfoot=[PLANTED, AIR_ROT_WEIGHT])
+    # Chamber: knee up, foot under it; then extend the leg so the sole pushes forward.
+    chamber = rest + [0.14, 0.03, 0.28, 0.0, 0.0, 0.0]
+    tl.move(0.6, rfoot=chamber)
+    tl.move(0.65, rfoot=rest + [0.50, 0.05, 0.42, 0.0, -0.8, 0.0])  # sole forward
+    tl.wait(0.25)
+    tl.move(0.65, rfoot=chamber)
+    tl.move(0.6, rfoot=up, w_rfoot=[PLANTED, PLANTED])
+    tl.move(0.4, rfoot=rest)
+    tl.move(0.8, joints=q0, pelvis=p0, advance=False)
+    shift_com(tl, 0.8, None)
+    tl.wait(0.3)
+    return clip_from_timeline("kick", tl, FPS, tags=("strike",))
+
+
+def _punch(base: np.ndarray, side: str) -> np.ndarray:
+    """Return ``base`` with one arm punching straight forward at shoulder height."""
+    return arms(base, side, -1.45, 0.15, 0.0, 1.45)
+
+
+def kungfu() -> MotionClip:
+    """Build kungfu: sink into a horse stance, six alternating punches, rise, ~7 s.
+
+    The stance keeps the default foot width: a quasi-static step out to the side is beyond
+    the G1's +-15 deg ankle roll (the lifted leg would have to lean out more than that).
+    """
+    tl = Timeline(standing_channels())
+    q0, p0 = tl.value("joints"), tl.value("pelvis")
+    fists = arms(arms(q0, "l", 0.6, 0.15, 0.0, 0.6), "r", 0.6, 0.15, 0.0, 0.6)
+    horse = posture(
+        fists, left_hip_pitch=-1.0, left_hip_roll=0.12, left_knee=1.7, left_ankle_pitch=-0.7
+    )
+    horse = posture(horse, right_hip_pitch=-1.0, right_hip_roll=-0.12, right_knee=1.7)
+    horse = posture(horse, right_ankle_pitch=-0.7)
+    tl.wait(0.3)
+    tl.move(1.3, joints=horse, pelvis=p0 + [0, 0, -HORSE_DEPTH, 0, 0.1, 0])
+    for i, side in enumerate("rlrlrl"):
+        yaw = 0.3 if side == "r" else -0.3  # turn the chest into the punch
+        tl.move(0.55 if i == 0 else 0.6, joints=posture(_punch(horse, side), waist_yaw=yaw))
+    tl.move(0.6, joints=horse)
+    tl.move(1.3, joints=q0, pelvis=p0)
+    tl.wait(0.3)
+    return clip_from_timeline("kungfu", tl, FPS, tags=("strike",))
+
+
+def dance() -> MotionClip:
+    """Build a dance: side-to-side sways with arm waves, then a forward toe tap, 9 s."""
+    tl = Timeline(standing_channels())
+    q0, p0 = tl.value("joints"), tl.value("pelvis")
+    dip = p0 - [0, 0, 0.04, 0, 0, 0]
+    tl.wait(0.3)
+    for side in "rlrl":
+        other = "l" if side == "r" else "r"
+        q = arms(arms(q0, side, -2.6, 0.35, 0.0, 1.4), other, 0.0, 1.1, 0.0, 1.2)
+        q = posture(q, waist_yaw=0.2 if side == "l" else -0.2)
+        tl.move(0.5, pelvis=dip, advance=False)
+        tl.move(1.0, joints=q, advance=False)
+        shift_com(tl, 0.5, side, toward=0.6)
+        tl.move(0.5, pelvis=p0)
+    tl.move(0.7, joints=arms(arms(q0, "l", -0.6, 0.9, 0.0, 0.4), "r", -0.6, 0.9, 0.0, 0.4))
+    tl.move(0.7, joints=q0, advance=False)
+    shift_com(tl, 0.7, "l", toward=BALANCE_TOWARD)
+    step(tl, "r", (0.12, 0.0))
+    tl.wait(0.2)
+    step(tl, "r", (-0.12, 0.0))
+    shift_com(tl, 0.7, None)
+    tl.wait(0.3)
+    return clip_from_timeline("dance", tl, FPS, tags=("expressive",))
+
+
+def floor(**weights: float) -> np.ndarray:
+    """Return the ``floor`` channel: IK weights pinning named geom groups' lowest points to z=0."""
+    return np.array([weights.get(g, 0.0) for g in FLOOR_GROUPS])
+
+
+def _squat_pose(q0: np.ndarray, p0: np.ndarray) -> dict[str, np.ndarray]:
+    """Return channels of a deep, balanced squat with the arms reaching forward."""
+    reach = arms(arms(q0, "l", -1.3, 0.2, 0.0, 1.3), "r", -1.3, 0.2, 0.0, 1.3)
+    legs = posture(reach, left_hip_pitch=-1.9, left_knee=2.2, left_ankle_pitch=-0.8)
+    legs = posture(legs, right_hip_pitch=-1.9, right_knee=2.2, right_ankle_pitch=-0.8)
+    return {"joints": legs, "pelvis": p0 + [0, 0, SQUAT_HEIGHT - p0[2], 0, 0.55, 0]}
+
+
+def _sit_joints(q0: np.ndarray) -> np.ndarray:
+    """Return the posture of sitting on the floor, knees up, arms reaching to the knees."""
+    fwd = arms(arms(q0, "l", -0.9, 0.25, 0.0, 1.3), "r", -0.9, 0.25, 0.0, 1.3)
+    legs = posture(fwd, left_hip_pitch=-1.6, left_knee=2.1, left_ankle_pitch=-0.3)
+    return posture(legs, right_hip_pitch=-1.6, right_knee=2.1, right_ankle_pitch=-0.3)
+
+
+def _hook_joints(q0: np.ndarray) -> np.ndarray:
+    """Return the posture of lying on the back, knees up, arms along the body."""
+    side = arms(arms(q0, "l", 0.0, 0.25, 0.0, 1.45), "r", 0.0, 0.25, 0.0, 1.45)
+    legs = posture(side, left_hip_pitch=-1.0, left_knee=2.0, left_ankle_pitch=-0.3)
+    return posture(legs, right_hip_pitch=-1.0, right_knee=2.0, right_ankle_pitch=-0.3)
+
+
+def _sit_down(tl: Timeline, q0: np.ndarray) -> None:
+    """From the squat, lower the seat to the floor behind the feet in one slow movement."""
+    x = tl.value("lfoot")[0] - SIT_BACK
+    # A controlled sit-back: balance is let go, the pelvis pose leads (the COM ends ~5 cm
+    # behind the heels just before the seat touches).
+    tl.move(0.5, w_com=[0.0], w_pelvis=GROUND_W, advance=False)
+    # The seat's floor task takes over from the pelvis height target on the way down.
+    tl.move(0.8, delay=1.0, w_pelvis=SEATED_W, floor=floor(seat=100.0), advance=False)
+    tl.move(1.8, joints=_sit_joints(q0), pelvis=[x, 0, 0.15, 0, SIT_PITCH, 0])
+    tl.retarget("pelvis", pelvis_pose(tl.probe()))
+
+
+def _lie_back(tl: Timeline, q0: np.ndarray) -> None:
+    """From sitting, roll the back down to the floor (knees stay up, feet flat)."""
+    x = tl.value("pelvis")[0]
+    hook = _hook_joints(q0)
+    fwd = arms(arms(hook, "l", -1.0, 0.25, 0.0, 1.4), "r", -1.0, 0.25, 0.0, 1.4)
+    tl.move(1.0, joints=fwd, pelvis=[x - 0.03, 0, 0.1, 0, -0.9, 0])
+    tl.retarget("pelvis", pelvis_pose(tl.probe()))
+    # The back's floor task comes on in the last part of the roll, at a probed, consistent pose.
+    tl.move(0.7, delay=0.8, floor=floor(seat=100.0, back=100.0), advance=False)
+    tl.move(0.7, delay=0.8, w_pelvis=LYING_W, advance=False)
+    tl.move(1.5, joints=hook, pelvis=[x - 0.05, 0, 0.1, 0, LIE_PITCH, 0])
+    tl.retarget("pelvis", pelvis_pose(tl.probe()))
+
+
+def _lie_down_timeline() -> tuple[Timeline, dict[str, dict[str, np.ndarray]]]:
+    """Return lie_down's timeline and its channel values at the squat, sit and lying keys."""
+    tl = Timeline(standing_channels())
+    q0, p0 = tl.value("joints"), tl.value("pelvis")
+    poses = {}
+    tl.wait(0.3)
+    tl.move(1.8, **_squat_pose(q0, p0))
+    tl.retarget("pelvis", pelvis_pose(tl.probe()))
+    poses["squat"] = tl.last()
+    _sit_down(tl, q0)
+    poses["sit"] = tl.last()
+    _lie_back(tl, q0)
+    poses["hook"] = tl.last()
+    _extend_legs(tl, q0, poses)
+    poses["lying"] = tl.last()
+    tl.wait(0.3)
+    return tl, poses
+
+
+def _straight_joints(q0: np.ndarray, hip: float) -> np.ndarray:
+    """Return the posture of lying with straight legs (hip pitch ``hip``) and arms along."""
+    side = _hook_joints(q0)
+    legs = posture(side, left_hip_pitch=hip, left_knee=0.2, left_ankle_pitch=0.0)
+    return posture(legs, right_hip_pitch=hip, right_knee=0.2, right_ankle_pitch=0.0)
+
+
+def _extend_legs(tl: Timeline, q0: np.ndarray, poses: dict[str, dict[str, np.ndarray]]) -> None:
+    """From hook lying, lift the feet, straighten the legs in the air, lower the heels.
+
+    The feet keep position tasks throughout; their targets come from probing the poses the
+    postures lead to, so no task weight has to fade (a fading weight makes the legs snap).
+    """
+    lift = np.array([0.0, 0.0, FOOT_RAISE, 0.0, 0.0, 0.0])
+    lf, rf = tl.value("lfoot") + lift, tl.value("rfoot") + lift
+    tl.move(0.6, lfoot=lf, rfoot=rf, w_post=LYING_POSTURE_W)
+    poses["hook_lift"] = tl.last()
+    free = {"w_lfoot": np.zeros(2), "w_rfoot": np.zeros(2)}
+    air = {**tl.last(), **free, "joints": _straight_joints(q0, -0.35)}
+    lf, rf = foot_poses(tl.probe(air))
+    tl.move(1.4, joints=air["joints"], lfoot=lf, rfoot=rf)
+    poses["air"] = tl.last()
+    heels = floor(seat=100.0, back=100.0, lfoot=100.0, rfoot=100.0)
+    down = {**tl.last(), **free, "joints": _straight_joints(q0, -0.15), "floor": heels}
+    lf, rf = foot_poses(tl.probe(down))
+    tl.move(0.8, joints=down["joints"], lfoot=lf, rfoot=rf, floor=heels)
+
+
+def lie_down() -> MotionClip:
+    """Build lie_down: squat, sit behind the feet, roll onto the back, stretch the legs, ~9.5 s."""
+    return clip_from_timeline("lie_down", _lie_down_timeline()[0], FPS, tags=("ground",))
+
+
+def get_up(lying: MotionClip | None = None) -> MotionClip:
+    """Build get_up from lie_down's last pose: knees up, sit up, rise to a squat, stand, ~9.5 s.
+
+    Args:
+        lying: the lie_down clip whose last frame this skill starts from (built if None).
+
+    """
+    lying = lying or lie_down()
+    _, poses = _lie_down_timeline()
+    stand_ch = standing_channels()
+    tl = Timeline(poses["lying"], q_probe=lying.qpos()[-1])
+    tl.wait(0.3)
+    # Knees up, the reverse of lie_down's leg extension: heels lift, legs bend, feet plant.
+    air, lift, hook = poses["air"], poses["hook_lift"], poses["hook"]
+    tl.move(0.8, joints=air["joints"], lfoot=air["lfoot"], rfoot=air["rfoot"], floor=air["floor"])
+    tl.move(1.4, joints=lift["joints"], lfoot=lift["lfoot"], rfoot=lift["rfoot"])
+    tl.move(0.6, lfoot=hook["lfoot"], rfoot=hook["rfoot"], w_post=hook["w_post"])
+    # Sit up: the back leaves the floor first, the arms reach forward.
+    sit = poses["sit"]
+    tl.move(0.6, floor=floor(seat=100.0), w_pelvis=SEATED_W, advance=False)
+    tl.move(2.0, joints=sit["joints"], pelvis=sit["pelvis"])
+    # Rise: the seat lifts off and the pelvis swings forward over the feet into the squat.
+    squat = poses["squat"]
+    tl.move(0.5, floor=floor(), w_pelvis=GROUND_W, advance=False)
+    tl.move(0.6, delay=1.6, w_com=squat["w_com"], w_pelvis=squat["w_pelvis"], advance=False)
+    tl.move(2.2, pelvis=squat["pelvis"], joints=squat["joints"])
+    tl.move(1.8, joints=stand_ch["joints"], pelvis=stand_ch["pelvis"])
+    tl.wait(0.3)
+    return clip_from_timeline(
+        "get_up", tl, FPS, tags=("ground", "recovery"), q_init=lying.qpos()[-1]
+    )
+
+
+_STANDING_SKILLS = {"stand": stand, "walk": walk, "kick": kick, "kungfu": kungfu, "dance": dance}
+
+
+def build_builtin_library() -> MotionLibrary:
+    """Build the seven built-in skills from their keyframes (deterministic, a few seconds)."""
+    clips = {name: make() for name, make in _STANDING_SKILLS.items()}
+    clips["lie_down"] = lie_down()
+    clips["get_up"] = get_up(clips["lie_down"])
+    return MotionLibrary("builtin", tuple(clips[n] for n in SKILL_NAMES))
+
+
+@functools.cache
+def builtin_library() -> MotionLibrary:
+    """Return the built-in library, built once per process (in memory only)."""
+    return build_builtin_library()

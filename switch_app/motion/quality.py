@@ -1,0 +1,239 @@
+"""Kinematic-quality figures of clips: slide, penetration, limits, smoothness (layer: motion).
+
+Pure functions over a clip's qpos and MuJoCo FK; the built-in skill tests and
+``benchmarks/builtin_quality.py`` both use them, so the figures they print are the ones tested.
+Collision geoms are spheres and capsules; a geom's "lowest point" is its lowest surface point.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import asdict, dataclass
+
+import mujoco
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from switch_app.motion.clip import MotionClip
+from switch_app.motion.ik import lowest_points
+from switch_app.robot import g1
+
+CONTACT_HEIGHT = 0.01
+"""Foot in contact for the slide figure: its lowest point is below this height, m."""
+STATIC_COM_SPEED = 0.1
+"""A standing frame is static when the COM speed is below this around it, m/s."""
+STATIC_WINDOW = 5
+"""Half-width of the window the COM speed must stay slow in, frames (0.1 s at 50 fps)."""
+
+
+@dataclass(frozen=True)
+class ClipGeometry:
+    """Per-frame geometry of a clip recomputed by FK."""
+
+    lowest_z: np.ndarray
+    """(T,) lowest point of any robot collision geom, m."""
+    foot_lowest_z: np.ndarray
+    """(T, 2) lowest point of the left/right foot geoms, m."""
+    nonfoot_lowest_z: np.ndarray
+    """(T,) lowest point of the collision geoms that are not feet, m."""
+    foot_xy: np.ndarray
+    """(T, 2, 2) left/right foot body position, horizontal, m."""
+    foot_points_xy: np.ndarray
+    """(T, 2, P, 2) foot capsule segment end points (P = 2 per capsule), horizontal, m."""
+    foot_radius: float
+    """Radius of the foot capsules, m."""
+    com: np.ndarray
+    """(T, 3) whole-body centre of mass, m."""
+
+
+def _geom_ids(model: mujoco.MjModel, pattern: str) -> np.ndarray:
+    rx = re.compile(pattern)
+    names = [
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, i) or "" for i in range(model.ngeom)
+    ]
+    return np.array([i for i, n in enumerate(names) if rx.search(n)], dtype=np.int64)
+
+
+def _capsule_ends(model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> np.ndarray:
+    """Return (2 * n, 3) world end points of capsule segments."""
+    axis = data.geom_xmat[geoms].reshape(-1, 3, 3)[:, :, 2] * model.geom_size[geoms, 1:2]
+    c = data.geom_xpos[geoms]
+    return np.concatenate([c + axis, c - axis])
+
+
+def clip_geometry(clip: MotionClip, model: mujoco.MjModel | None = None) -> ClipGeometry:
+    """Recompute collision-geom heights, foot outlines and the COM for every frame."""
+    model = model or g1.load_model(copy=False)
+    cfg = g1.robot_cfg()
+    coll = _geom_ids(model, cfg.collision_geoms)
+    feet = [_geom_ids(model, cfg.left_foot_geoms), _geom_ids(model, cfg.right_foot_geoms)]
+    nonfoot = np.setdiff1d(coll, np.concatenate(feet))
+    foot_bodies = g1.body_ids(model, cfg.feet)
+    data = mujoco.MjData(model)
+    qpos = clip.qpos()
+    t = len(qpos)
+    low, flow, nlow = np.zeros(t), np.zeros((t, 2)), np.zeros(t)
+    pts = np.zeros((t, 2, 2 * len(feet[0]), 2))
+    com = np.zeros((t, 3))
+    for i, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        low[i] = lowest_points(model, data, coll)[:, 2].min()
+        nlow[i] = lowest_points(model, data, nonfoot)[:, 2].min()
+        for k in range(2):
+            flow[i, k] = lowest_points(model, data, feet[k])[:, 2].min()
+            pts[i, k] = _capsule_ends(model, data, feet[k])[:, :2]
+        com[i] = data.subtree_com[0]
+    return ClipGeometry(
+        lowest_z=low,
+        foot_lowest_z=flow,
+        nonfoot_lowest_z=nlow,
+        foot_xy=data_foot_xy(clip, foot_bodies),
+        foot_points_xy=pts,
+        foot_radius=float(model.geom_size[feet[0][0], 0]),
+        com=com,
+    )
+
+
+def data_foot_xy(clip: MotionClip, foot_bodies: np.ndarray) -> np.ndarray:
+    """Return (T, 2, 2) horizontal foot body positions from the clip (body index = id - 1)."""
+    return clip.body_pos_w[:, foot_bodies - 1, :2]
+
+
+def max_foot_slide(foot_xy: np.ndarray, contact: np.ndarray) -> float:
+    """Return the largest horizontal drift of a foot from where each contact phase began, m.
+
+    Args:
+        foot_xy: (T, 2, 2) foot positions.
+        contact: (T, 2) bool contact per foot.
+
+    """
+    worst = 0.0
+    for k in range(contact.shape[1]):
+        start = None
+        for t in range(len(contact)):
+            if not contact[t, k]:
+                start = None
+                continue
+            start = t if start is None else start
+            worst = max(worst, float(np.linalg.norm(foot_xy[t, k] - foot_xy[start, k])))
+    return worst
+
+
+def support_margin(point_xy: np.ndarray, support_xy: np.ndarray, radius: float = 0.0) -> float:
+    """Return how far a point lies inside the hull of ``support_xy`` (n, 2) grown by ``radius``.
+
+    In m; negative outside, where it is a lower bound on the distance to the hull.
+    """
+    hull = ConvexHull(support_xy)
+    # equations: (nf, 3) outward unit normals n and offsets d with n.x + d <= 0 inside.
+    return float(radius - np.max(hull.equations[:, :2] @ point_xy + hull.equations[:, 2]))
+
+
+def max_joint_accel(joint_pos: np.ndarray, fps: float) -> float:
+    """Return the largest |second finite difference| of the joint angles (T, J), rad/s^2."""
+    if len(joint_pos) < 3:
+        return 0.0
+    acc = (joint_pos[2:] - 2.0 * joint_pos[1:-1] + joint_pos[:-2]) * fps * fps  # (T-2, J)
+    return float(np.abs(acc).max())
+
+
+def joint_limit_excess(joint_pos: np.ndarray, model: mujoco.MjModel) -> float:
+    """Return the largest excursion of any joint beyond ``model.jnt_range``, rad (0 if none)."""
+    rng = model.jnt_range[1:]  # (29, 2): joint 0 is the free root
+    over = np.maximum(joint_pos - rng[:, 1], rng[:, 0] - joint_pos)
+    return float(max(over.max(), 0.0))
+
+
+def pose_distance(qpos: np.ndarray, ref: np.ndarray) -> float:
+    """Return max(joint L-inf rad, root height diff m, root tilt rad) ignoring xy and yaw."""
+    dz = abs(qpos[2] - ref[2])
+    up = _up_axis(qpos[3:7]), _up_axis(ref[3:7])
+    tilt = float(np.arccos(np.clip(np.dot(*up), -1.0, 1.0)))
+    return float(max(np.abs(qpos[7:] - ref[7:]).max(), dz, tilt))
+
+
+def _up_axis(quat_wxyz: np.ndarray) -> np.ndarray:
+    """Return the body z axis in the world for a wxyz quaternion."""
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, quat_wxyz)
+    return mat.reshape(3, 3)[:, 2]
+
+
+def com_margins(geom: ClipGeometry, fps: float, max_speed: float = STATIC_COM_SPEED) -> np.ndarray:
+    """Return (T,) COM support margins in static standing frames, NaN elsewhere, m.
+
+    A frame is standing when a foot touches (lowest point < CONTACT_HEIGHT) and no other
+    geom is within 2 cm of the floor; it is static when the COM speed stays below
+    ``max_speed`` from STATIC_WINDOW frames before to STATIC_WINDOW frames after it (pass
+    ``np.inf`` for every standing frame). The support is the hull of the touching feet's
+    capsule segments grown by their radius.
+    """
+    contact = geom.foot_lowest_z < CONTACT_HEIGHT
+    speed = np.linalg.norm(np.gradient(geom.com, 1.0 / fps, axis=0), axis=1)
+    pad = np.pad(speed, STATIC_WINDOW, mode="edge")
+    window = np.lib.stride_tricks.sliding_window_view(pad, 2 * STATIC_WINDOW + 1).max(axis=1)
+    static = contact.any(axis=1) & (geom.nonfoot_lowest_z > 0.02) & (window < max_speed)
+    out = np.full(len(contact), np.nan)
+    for t in np.flatnonzero(static):
+        pts = geom.foot_points_xy[t, contact[t]].reshape(-1, 2)
+        out[t] = support_margin(geom.com[t, :2], pts, geom.foot_radius)
+    return out
+
+
+@dataclass(frozen=True)
+class SkillQuality:
+    """Kinematic-quality figures of one clip (lengths in cm, angles in rad)."""
+
+    name: str
+    duration_s: float
+    max_foot_slide_cm: float
+    """Largest horizontal foot drift during a contact phase (lowest point < 1 cm)."""
+    max_foot_penetration_cm: float
+    """Deepest foot geom below the floor."""
+    max_body_penetration_cm: float
+    """Deepest robot collision geom below the floor."""
+    max_floor_gap_cm: float
+    """Largest height of the lowest robot geom above the floor (0 = always touching)."""
+    max_joint_limit_excess_rad: float
+    max_joint_accel_rad_s2: float
+    min_com_margin_cm: float
+    """Smallest COM distance inside the support over static standing frames (NaN if none)."""
+    static_frames: int
+    min_standing_com_margin_cm: float
+    """Smallest COM margin over all standing frames, moving or not (negative: COM outside)."""
+    start_pose_dist: float
+    """pose_distance of the first frame to the default standing pose."""
+    end_pose_dist: float
+    """pose_distance of the last frame to the default standing pose."""
+
+    def as_dict(self) -> dict:
+        """Return the figures as a plain dict (for JSON)."""
+        return asdict(self)
+
+
+def skill_quality(clip: MotionClip, model: mujoco.MjModel | None = None) -> SkillQuality:
+    """Compute the kinematic-quality figures of a clip on the G1 model."""
+    model = model or g1.load_model(copy=False)
+    geom = clip_geometry(clip, model)
+    contact = geom.foot_lowest_z < CONTACT_HEIGHT
+    margins = com_margins(geom, clip.fps)
+    static = ~np.isnan(margins)
+    standing = com_margins(geom, clip.fps, max_speed=np.inf)
+    ref, qpos = g1.default_qpos(), clip.qpos()
+    return SkillQuality(
+        name=clip.name,
+        duration_s=clip.duration,
+        max_foot_slide_cm=100 * max_foot_slide(geom.foot_xy, contact),
+        max_foot_penetration_cm=100 * max(0.0, -float(geom.foot_lowest_z.min())),
+        max_body_penetration_cm=100 * max(0.0, -float(geom.lowest_z.min())),
+        max_floor_gap_cm=100 * max(0.0, float(geom.lowest_z.max())),
+        max_joint_limit_excess_rad=joint_limit_excess(clip.joint_pos, model),
+        max_joint_accel_rad_s2=max_joint_accel(clip.joint_pos, clip.fps),
+        min_com_margin_cm=100 * float(np.min(margins[static])) if static.any() else float("nan"),
+        static_frames=int(static.sum()),
+        min_standing_com_margin_cm=100 * float(np.nanmin(standing)),
+        start_pose_dist=pose_distance(qpos[0], ref),
+        end_pose_dist=pose_distance(qpos[-1], ref),
+    )

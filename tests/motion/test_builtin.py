@@ -1,0 +1,204 @@
+"""Kinematic quality of the built-in skill library (and the metrics and IK behind it)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from switch_app.motion import ik, quality
+from switch_app.motion.builtin import SKILL_NAMES, build_builtin_library
+from switch_app.robot import g1
+
+FPS = 50.0
+MIN_DURATION, MAX_DURATION = 3.0, 10.0  # s
+MAX_SLIDE = 0.02  # m, stance-foot drift while in contact
+MAX_PENETRATION = 0.01  # m, any robot geom below the floor
+MAX_FLOOR_GAP = 0.02  # m, the lowest robot geom above the floor (something always touches)
+MAX_JOINT_ACCEL = 50.0  # rad/s^2, second finite difference at 50 fps
+COM_SLACK = 0.01  # m, the support hull is grown by this much
+MAX_GROUND_COM_DEFICIT = 0.06  # m, COM behind the heels as the seat touches / lifts off
+POSE_TOL = 0.02  # rad (or m): first/last frames vs the default standing pose
+STANDING = ("stand", "walk", "kick", "kungfu", "dance")
+
+
+@pytest.fixture(scope="module")
+def library():
+    return build_builtin_library()
+
+
+@pytest.fixture(scope="module")
+def geometry(library):
+    model = g1.load_model(copy=False)
+    return {c.name: quality.clip_geometry(c, model) for c in library.clips}
+
+
+def test_skills_in_order(library):
+    assert library.skill_names == SKILL_NAMES
+    assert library.skill_names == (
+        "stand",
+        "walk",
+        "kick",
+        "kungfu",
+        "dance",
+        "lie_down",
+        "get_up",
+    )
+
+
+@pytest.mark.parametrize("name", SKILL_NAMES)
+def test_duration_and_rate(library, name):
+    clip = library[name]
+    clip.validate(name)
+    assert clip.fps == FPS
+    assert MIN_DURATION <= clip.duration <= MAX_DURATION
+
+
+@pytest.mark.parametrize("name", SKILL_NAMES)
+def test_stance_feet_do_not_slide(library, geometry, name):
+    g = geometry[name]
+    # Both the clip's own labels and a stricter geometric one (lowest foot point < 1 cm).
+    assert quality.max_foot_slide(g.foot_xy, library[name].contact) < MAX_SLIDE
+    touching = g.foot_lowest_z < quality.CONTACT_HEIGHT
+    assert quality.max_foot_slide(g.foot_xy, touching) < MAX_SLIDE
+
+
+@pytest.mark.parametrize("name", SKILL_NAMES)
+def test_nothing_sinks_into_the_floor(geometry, name):
+    g = geometry[name]
+    assert g.foot_lowest_z.min() > -MAX_PENETRATION
+    assert g.lowest_z.min() > -MAX_PENETRATION
+
+
+@pytest.mark.parametrize("name", SKILL_NAMES)
+def test_body_rests_on_the_floor_every_frame(geometry, name):
+    """No frame floats: the clips have no flight phase, so some geom always touches."""
+    assert geometry[name].lowest_z.max() < MAX_FLOOR_GAP
+
+
+@pytest.mark.parametrize("name", SKILL_NAMES)
+def test_joint_limits_hold(library, name):
+    assert quality.joint_limit_excess(library[name].joint_pos, g1.load_model(copy=False)) < 1e-9
+
+
+@pytest.mark.parametrize("name", SKILL_NAMES)
+def test_joint_accelerations_are_bounded(library, name):
+    clip = library[name]
+    assert quality.max_joint_accel(clip.joint_pos, clip.fps) < MAX_JOINT_ACCEL
+
+
+@pytest.mark.parametrize("name", SKILL_NAMES)
+def test_com_over_support_when_static(library, geometry, name):
+    margins = quality.com_margins(geometry[name], library[name].fps)
+    static = ~np.isnan(margins)
+    assert static.sum() >= 25  # every skill has standing pauses (0.5 s or more)
+    assert margins[static].min() > -COM_SLACK
+
+
+@pytest.mark.parametrize("name", SKILL_NAMES)
+def test_com_stays_near_the_support_while_standing(library, geometry, name):
+    """Standing skills are quasi-static; only the ground skills' sit-down/rise leave the feet."""
+    margins = quality.com_margins(geometry[name], library[name].fps, max_speed=np.inf)
+    worst = np.nanmin(margins)
+    assert worst > (-COM_SLACK if name in STANDING else -MAX_GROUND_COM_DEFICIT)
+
+
+@pytest.mark.parametrize("name", STANDING)
+def test_standing_skills_start_and_end_at_default_pose(library, name):
+    qpos, ref = library[name].qpos(), g1.default_qpos()
+    assert quality.pose_distance(qpos[0], ref) < POSE_TOL
+    assert quality.pose_distance(qpos[-1], ref) < POSE_TOL
+
+
+def test_lie_down_and_get_up_connect_standing_to_lying(library, geometry):
+    ref = g1.default_qpos()
+    lie, up = library["lie_down"].qpos(), library["get_up"].qpos()
+    assert quality.pose_distance(lie[0], ref) < POSE_TOL
+    assert quality.pose_distance(up[-1], ref) < POSE_TOL
+    np.testing.assert_allclose(up[0], lie[-1], atol=1e-6)
+    # Lying: the back and the heels on the floor, the pelvis low and nearly horizontal.
+    for g, t in ((geometry["lie_down"], -1), (geometry["get_up"], 0)):
+        assert abs(g.nonfoot_lowest_z[t]) < 0.01
+        assert g.foot_lowest_z[t].max() < 0.01
+    assert lie[-1, 2] < 0.25
+    assert quality.pose_distance(lie[-1], ref) > 1.2  # tilted by more than 1.2 rad
+
+
+def test_build_is_deterministic(library):
+    assert build_builtin_library().content_hash() == library.content_hash()
+
+
+# -- the metrics behind the tests ---------------------------------------------------------
+
+
+def test_foot_slide_measures_drift_within_each_contact_phase():
+    xy = np.zeros((6, 2, 2))
+    xy[:, 0, 0] = [0.0, 0.01, 0.03, 0.5, 0.5, 0.51]  # left foot: drift 3 cm, lift, 1 cm
+    contact = np.ones((6, 2), bool)
+    contact[3, 0] = False  # the jump to 0.5 happens in the air
+    assert quality.max_foot_slide(xy, contact) == pytest.approx(0.03)
+
+
+def test_support_margin_of_unit_square():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert quality.support_margin(np.array([0.5, 0.5]), square) == pytest.approx(0.5)
+    assert quality.support_margin(np.array([0.9, 0.5]), square, 0.1) == pytest.approx(0.2)
+    assert quality.support_margin(np.array([1.2, 0.5]), square) == pytest.approx(-0.2)
+
+
+def test_joint_accel_of_a_parabola():
+    t = np.arange(10) / FPS
+    q = np.tile(0.5 * 3.0 * t[:, None] ** 2, (1, 29))  # q = a t^2 / 2 with a = 3 rad/s^2
+    assert quality.max_joint_accel(q, FPS) == pytest.approx(3.0)
+
+
+def test_pose_distance_ignores_horizontal_offset_and_sees_tilt():
+    ref = g1.default_qpos()
+    moved = ref.copy()
+    moved[:2] += [0.45, -0.2]
+    assert quality.pose_distance(moved, ref) == pytest.approx(0.0)
+    tilted = ref.copy()
+    tilted[3:7] = [np.cos(0.05), 0.0, np.sin(0.05), 0.0]  # 0.1 rad about y
+    assert quality.pose_distance(tilted, ref) == pytest.approx(0.1)
+
+
+# -- the IK --------------------------------------------------------------------------------
+
+
+def _foot_task(pos_w: np.ndarray) -> ik.FrameTask:
+    return ik.FrameTask("left_ankle_roll_link", pos_w=pos_w, pos_weight=100.0)
+
+
+def test_ik_reaches_a_reachable_foot_target():
+    model = g1.load_model(copy=False)
+    data = mujoco.MjData(model)
+    q0 = g1.default_qpos()
+    target = np.array([0.1, 0.12, 0.15])  # foot lifted 11 cm and forward
+    q = ik.solve_ik(model, data, q0, [_foot_task(target)], posture=q0[7:], posture_weight=1e-3)
+    np.testing.assert_allclose(data.xpos[model.body("left_ankle_roll_link").id], target, atol=1e-4)
+    assert quality.joint_limit_excess(q[None, 7:], model) < 1e-12
+
+
+def test_ik_stays_within_joint_limits_for_an_unreachable_target():
+    model = g1.load_model(copy=False)
+    data = mujoco.MjData(model)
+    free = np.zeros(model.nv, bool)
+    free[6:12] = True  # the left leg only: the pelvis cannot follow
+    q = ik.solve_ik(
+        model, data, g1.default_qpos(), [_foot_task(np.array([1.5, 0.1, 0.0]))], free_dofs=free
+    )
+    assert quality.joint_limit_excess(q[None, 7:], model) < 1e-12
+    np.testing.assert_array_equal(q[:7], g1.default_qpos()[:7])
+
+
+def test_clearance_task_lifts_a_geom_out_of_the_floor():
+    model = g1.load_model(copy=False)
+    data = mujoco.MjData(model)
+    q0 = g1.default_qpos()
+    q0[2] -= 0.05  # feet 5 cm into the floor
+    feet = tuple(int(i) for i in range(model.ngeom) if "foot" in (model.geom(i).name or ""))
+    q = ik.solve_ik(
+        model, data, q0, [ik.ClearanceTask(feet, weight=100.0)], posture=q0[7:], posture_weight=1.0
+    )
+    assert ik.lowest_points(model, data, np.array(feet))[:, 2].min() > -1e-4
+    assert q[2] > q0[2]
