@@ -1,1 +1,5 @@
-"""Switch policy layer."""
+"""Policy inference from shipped checkpoints, torch or ONNX Runtime (layer: policy)."""
+
+from switch_app.policy.policy import Policy as Policy
+from switch_app.policy.policy import PolicyError as PolicyError
+from switch_app.policy.policy import onnx_metadata as onnx_metadata

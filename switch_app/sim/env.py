@@ -51,6 +51,8 @@ class EnvCfg:
     action_mode: str = "residual"
     """``residual``: target = reference joint pos + scale * a; ``default``: default pose + ..."""
     max_episode_s: float = 10.0
+    auto_reset: bool = True
+    """Reset envs whose episode ended (training); the live runtime decides itself."""
     obs: obs_terms.ObsCfg = field(default_factory=obs_terms.ObsCfg)
     reward: RewardCfg = field(default_factory=RewardCfg)
     termination: TerminationCfg = field(default_factory=TerminationCfg)
@@ -207,13 +209,21 @@ class TrackingEnv:
             )
         return out
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
-        """Advance one policy step; return (obs, reward (N,), done (N,), extras)."""
+    def step(
+        self, action: np.ndarray, targets: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Advance one policy step; return (obs, reward (N,), done (N,), extras).
+
+        ``targets`` (N, 29), when given, replaces the PD targets of the action (the runtime's
+        damping controller during an e-stop); the action is still recorded as taken.
+        """
         action = np.asarray(action, dtype=np.float64)
         self.prev_action, self.action = self.action, action
         self.source.step()
         ref = self.source.current()
-        ctrl = np.concatenate([self.targets(action, ref), self.xfrc.reshape(self.num_envs, -1)], 1)
+        if targets is None:
+            targets = self.targets(action, ref)
+        ctrl = np.concatenate([targets, self.xfrc.reshape(self.num_envs, -1)], 1)
         ctrl = np.repeat(ctrl[:, None], self.cfg.decimation, axis=1)
         self._rollout.rollout(
             self._models,
@@ -254,7 +264,8 @@ class TrackingEnv:
             "episode_length": self.episode_length.copy(),
         }
         done = failed | timeout
-        self._reset(np.flatnonzero(done))
+        if self.cfg.auto_reset:
+            self._reset(np.flatnonzero(done))
         obs, critic = self.observations()
         extras["critic"] = critic
         return obs, reward, done, extras
