@@ -39,6 +39,10 @@ class PpoCfg:
     episodes early."""
     obs_normalization: bool = True
     """Empirical (running mean/std) observation normaliser in front of both networks."""
+    normalizer_samples: int | None = 500_000
+    """Freeze the normaliser after this many samples (None: never). Measured: a normaliser that
+    keeps drifting shifts the old policy's log-probs enough that the KL-adaptive learning rate
+    sits at its floor (KL ~0.05 before any gradient step) and clip fractions reach 0.75."""
     num_steps_per_env: int = 24
     """Policy steps per env per rollout (24 x 0.02 s = 0.48 s)."""
     num_learning_epochs: int = 3

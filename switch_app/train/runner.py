@@ -116,6 +116,10 @@ class Runner:
             self.alg = PPO.construct_algorithm(
                 self.env.get_observations(), self.env, rsl_rl_cfg(cfg.ppo), cfg.device
             )
+        for model in (self.alg.actor, self.alg.critic):
+            norm = getattr(model, "obs_normalizer", None)
+            if norm is not None and hasattr(norm, "until"):
+                norm.until = cfg.ppo.normalizer_samples  # rsl_rl stops updating past this count
         self.metadata = self._metadata(library, graph_hash)
         self.history: list[dict] = []
 
