@@ -1,0 +1,115 @@
+"""SchedulerCfg: the one documented set of online-scheduling thresholds (layer: scheduler).
+
+Distances are the paper's state distance d between local pose-velocity features (graph
+``features.py``): an L1 sum of joint positions (rad), joint velocities (rad/s) and tracked
+body positions in the heading frame (m), each times its GraphCfg scale (1 by default).
+
+How the defaults of A and B were measured (built-in library, 7 skills, 2653 frames, default
+GraphCfg, ``build_graph``; reproduce with ``benchmarks/bench_scheduler.py --thresholds``):
+
+- consecutive frames of one skill: p50 0.45, p99 2.48, max 2.54 (kungfu's fastest strikes);
+  5 frames apart (the tracker lagging 0.1 s): p50 2.2, p90 7.4, p99 11.9;
+- per-joint tracking error as i.i.d. Gaussian noise on q / qdot (sigma 0.02 rad, 0.2 rad/s):
+  p50 5.1, p99 6.7; (0.05 rad, 0.5 rad/s): p50 12.7, p99 16.7;
+- nearest frame of another skill: p50 4.1, p90 15.8; cross-skill graph hops (height-gated):
+  p50 6.6, p90 20.8, max 30.1;
+- lying (root z < 0.2 m, 607 frames) vs standing (root z > 0.65 m, 1538 frames):
+  min 15.07, median 23.6; lie_down's last frame vs stand's first: 15.27 (q 4.2 + p 11.1, qdot 0);
+- every standing skill ends exactly on its first frame (d(last, first) = 0.00), so a loop at
+  the end of walk or dance is a direct attach to frame 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from switch_app.graph.planners import PlannerCfg
+
+
+@dataclass(frozen=True)
+class SchedulerCfg:
+    """Online scheduler settings: entry thresholds, triggers, e-stop and recovery."""
+
+    A: float = 6.0
+    """Attach threshold on sim (d units). A state within A of a frame lies in its region of
+    attraction: the scheduler attaches directly (no jump when that frame is the one being
+    tracked), and tracking error rising above A triggers a replan. 6 covers a 0.02 rad /
+    0.2 rad/s per-joint error (p90 5.9) and two steps of lag on the fastest skill (2 x 2.54)."""
+    B: float = 14.0
+    """Defer / e-stop threshold on sim (d units): tracking error >= B, or no entry candidate
+    below B, enters the e-stop. 14 lies below the smallest lying-vs-standing distance (15.07),
+    so a robot lying still while its reference stands (or the reverse) always trips it, and
+    above a 0.1 s tracking lag (p99 11.9)."""
+    tau: float = 0.2
+    """Target set T_cmd = the first tau fraction of the commanded skill's frames (>= 1 frame).
+    Overrides ``planner_cfg.target_fraction``."""
+    k: int = 8
+    """Top-k entry candidates taken from the entry index; the frame being tracked and the
+    nearest frame of the target set are always added. Overrides ``planner_cfg.top_k``."""
+    lambda_cost: float = 1.0
+    """lambda_cost in J(v) = lambda_cost * c(x, v) + V*(v) (per d unit; V* only for the
+    Graph-Search planner). Overrides ``planner_cfg.cost_weight``. lambda_sw, the cost of a
+    cross-skill hop, belongs to the graph: ``GraphCfg.switch_penalty`` (part of its cache key)."""
+    planner: str = "graph"
+    """Planner at start: ``graph`` (Graph-Search) or ``nn`` (Nearest-Neighbour); switchable at
+    runtime with ``OnlineScheduler.set_planner``."""
+    planner_cfg: PlannerCfg = field(default_factory=PlannerCfg)
+    """Entry-index, path-length, NN lookahead and V* cache settings (tau, k, lambda_cost above
+    take precedence)."""
+    initial_skill: str = "stand"
+    """Skill commanded after ``reset``; the reference starts at its frame 0."""
+    end_margin: int = 10
+    """Steps before the end of the installed reference at which it replans (policy steps;
+    10 = 0.2 s at 50 fps)."""
+    loop_tags: tuple[str, ...] = ("idle", "locomotion", "expressive")
+    """Skills with one of these clip tags loop: near their end the scheduler plans back to
+    their own prefix. Built-in: stand, walk and dance loop."""
+    loop_skills: tuple[str, ...] = ()
+    """Further skills, by name, that loop (for libraries without tags)."""
+    replan_cooldown_s: float = 0.5
+    """Least time between two automatic replans (approaching end, drift), s."""
+    drift_replan: bool = True
+    """Replan when sim rises above A (the paper's 'sim crosses A' trigger)."""
+    diverge_ticks: int = 3
+    """Consecutive checks with sim >= B before the e-stop (3 = 0.06 s at 50 Hz): a single
+    impact spike in joint velocity does not stop the robot; a fall takes ~0.5 s."""
+    settle_steps: int = 25
+    """After a buffer chain (or an entry gap) of distance d, the thresholds A and B are raised
+    by d, decaying linearly to 0 over this many steps (0.5 s at 50 fps): the tracker needs
+    time to close a planned gap."""
+    track_check_every: int = 1
+    """Compute sim (robot FK + distance) every this many ticks; triggers always compute it."""
+    stationary_ang_vel: float = 0.3
+    """E-stop exit: root angular speed below this (rad/s, norm of qvel[3:6])."""
+    stationary_lin_vel: float = 0.2
+    """E-stop exit: root linear speed below this (m/s, norm of qvel[0:3])."""
+    stationary_joint_vel: float = 0.5
+    """E-stop exit: every joint speed below this (rad/s, max |qvel[6:]|)."""
+    stationary_hold_s: float = 0.5
+    """E-stop exit: the robot must stay stationary this long, s."""
+    estop_min_s: float = 1.0
+    """Least damping time of an e-stop, s."""
+    recovery_skill: str = "get_up"
+    """Skill whose prefix is T_rec, the NN planner's first-stage recovery target; when it is
+    not in the library the first skill tagged ``recovery`` is used (built-in: get_up)."""
+    recovery_max_entry: float = 30.0
+    """Entry distance accepted when planning recovery from a stationary state (d units),
+    instead of B: the largest gap a graph hop bridges with buffers (built-in max 30.1), which
+    the policy was trained on."""
+    max_events: int = 1000
+    """Events kept between two ``drain_events`` calls (oldest dropped)."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.A < self.B:
+            raise ValueError(f"need 0 <= A < B (got A={self.A}, B={self.B})")
+        if not 0.0 < self.tau <= 1.0 or self.k < 1 or self.lambda_cost < 0:
+            raise ValueError("need 0 < tau <= 1, k >= 1 and lambda_cost >= 0")
+        if self.end_margin < 0 or self.diverge_ticks < 1 or self.track_check_every < 1:
+            raise ValueError("need end_margin >= 0, diverge_ticks >= 1, track_check_every >= 1")
+
+
+def make_planner_cfg(cfg: SchedulerCfg) -> PlannerCfg:
+    """Return the PlannerCfg the scheduler's planners use (tau, k, lambda_cost applied)."""
+    return replace(
+        cfg.planner_cfg, target_fraction=cfg.tau, top_k=cfg.k, cost_weight=cfg.lambda_cost
+    )

@@ -1,0 +1,161 @@
+"""One scheduler planning step: entry check, planner call, NN two-stage, track (layer: scheduler).
+
+:class:`EntryPlanner` holds what planning needs that does not change online (entry index,
+both planners with their V* caches, loop skills, T_rec) and turns a :class:`PlanRequest`
+into a :class:`PlanResult`; the scheduler keeps all the mutable state.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from switch_app.graph.costs import num_buffer_nodes
+from switch_app.graph.planners import (
+    PLANNERS,
+    Plan,
+    PlannedPath,
+    Segment,
+    TargetSet,
+    make_entry_index,
+    make_planner,
+    target_prefix,
+)
+from switch_app.graph.skill_graph import SkillGraph
+from switch_app.reference.frame import FrameTable
+from switch_app.scheduler.config import SchedulerCfg, make_planner_cfg
+from switch_app.scheduler.entry import EntryDecision, gather_candidates, select_entry
+from switch_app.scheduler.track import Track, Transform, align_to_pose, build_track
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """What one trigger asks the planner."""
+
+    trigger: str
+    """``init``, ``command``, ``approaching_end``, ``drift``, ``recovery``, ``recovery_stage2``."""
+    x: np.ndarray
+    """(D,) features of the measured robot state."""
+    robot_xy: np.ndarray
+    """(2,) measured root position, m (world)."""
+    robot_yaw: float
+    """Measured root heading, rad (world)."""
+    robot_height: float
+    """Measured root height above the floor, m."""
+    target: TargetSet
+    """T to plan to: T_cmd, or T_rec during an NN two-stage recovery."""
+    cmd_target: TargetSet
+    """T_cmd (the two-stage plan is considered only when ``target`` is T_cmd)."""
+    current: int
+    """Frame node being tracked (-1: none, e.g. after an e-stop)."""
+    current_transform: Transform
+    """World placement of the tracked frame's segment."""
+    planner: str
+    """``graph`` or ``nn``."""
+    limit: float
+    """Entry distance at or above which there is no safe entry (B, or the recovery limit)."""
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """The outcome of a planning step."""
+
+    decision: EntryDecision
+    """The entry check (``estop`` means no track)."""
+    track: Track | None
+    """The track to install (None when the entry check deferred)."""
+    two_stage: bool
+    """Whether the track goes to T_rec first (NN recovery)."""
+    latency_ms: float
+    """Wall time of the step, ms."""
+
+
+def loop_skills(table: FrameTable, cfg: SchedulerCfg) -> frozenset[int]:
+    """Return the indices of skills that loop at their end (by tag or name)."""
+    tags = set(cfg.loop_tags)
+    return frozenset(
+        k
+        for k, c in enumerate(table.library.clips)
+        if c.name in cfg.loop_skills or tags & set(c.tags)
+    )
+
+
+def recovery_target(graph: SkillGraph, table: FrameTable, cfg: SchedulerCfg) -> TargetSet | None:
+    """Return T_rec (the recovery skill's prefix), or None when the library has none."""
+    names = [cfg.recovery_skill] if cfg.recovery_skill in graph.skill_names else []
+    names += [c.name for c in table.library.clips if "recovery" in c.tags]
+    return target_prefix(graph, names[0], cfg.tau) if names else None
+
+
+class EntryPlanner:
+    """Entry check + planner + track layout for the online scheduler."""
+
+    def __init__(self, graph: SkillGraph, table: FrameTable, cfg: SchedulerCfg) -> None:
+        self.graph, self.table, self.cfg = graph, table, cfg
+        pcfg = make_planner_cfg(cfg)
+        self.index = make_entry_index(graph, pcfg)
+        self.planners = {name: make_planner(name, pcfg) for name in PLANNERS}
+        self.loop = loop_skills(table, cfg)
+        self.recovery_target = recovery_target(graph, table, cfg)
+        self.root_height = table.root_pos_w[:, 2].astype(np.float64)  # (F,) m
+        self.max_height_gap = graph.cfg.max_root_height_gap
+        """Entries whose root height differs more from the robot's are not eligible (m)."""
+
+    def plan(self, req: PlanRequest) -> PlanResult:
+        """Run the entry check and, unless it defers, the planner; lay out the track."""
+        t0, cfg = time.perf_counter(), self.cfg
+        eligible = np.abs(self.root_height - req.robot_height) <= self.max_height_gap
+        cands = gather_candidates(self.index, req.x, cfg.k, req.current, req.target, eligible)
+        dec = select_entry(cands, cfg.A, req.limit, req.planner, req.current, req.target)
+        if dec.kind == "estop":
+            return PlanResult(dec, None, False, 1e3 * (time.perf_counter() - t0))
+        plan = self.planners[req.planner].plan(self.graph, req.target, req.x, dec.candidates)
+        target, two_stage = req.target, False
+        first = self._first_stage(plan, req, dec)
+        if first is not None:
+            plan, target, two_stage = first, self.recovery_target, True
+        c = float(dec.candidates.distance[dec.candidates.nodes == plan.entry][0])
+        if plan.entry == req.current:  # keep following: same frame, same world placement
+            start, c = req.current_transform, 0.0
+        else:  # a new entry is placed on the robot's measured root
+            start = align_to_pose(self.table, plan.entry, req.robot_xy, req.robot_yaw)
+        track = self._layout(plan, target, start, c)
+        return PlanResult(dec, track, two_stage, 1e3 * (time.perf_counter() - t0))
+
+    def _first_stage(self, plan: Plan, req: PlanRequest, dec: EntryDecision) -> Plan | None:
+        """NN only: when T_cmd is out of reach but T_rec is not, return the plan to T_rec.
+
+        Not when the entry already lies in the recovery skill: following it on (NN's fallback)
+        is stage one, and a plan back to its prefix would send a half-risen robot down again.
+        """
+        rec = self.recovery_target
+        if req.planner != "nn" or plan.path.reached or rec is None:
+            return None
+        if req.trigger == "recovery_stage2" or req.target.key != req.cmd_target.key:
+            return None
+        g = self.graph
+        if rec.key == req.target.key or g.frame_skill[plan.entry] == g.frame_skill[rec.nodes[0]]:
+            return None
+        first = self.planners["nn"].plan(self.graph, rec, req.x, dec.candidates)
+        return first if first.path.reached else None
+
+    def _layout(
+        self, plan: Plan, target: TargetSet, start: Transform, c: float, reach: int | None = None
+    ) -> Track:
+        g = self.graph
+        end = "loop" if int(g.frame_skill[target.nodes[0]]) in self.loop else "hold"
+        nb = int(num_buffer_nodes(np.array([c]), g.cfg)[0])
+        return build_track(
+            g, self.table, plan, target, start, c, nb, end, self.cfg.settle_steps, reach
+        )
+
+    def start_track(self, skill: str, tau: float, start: Transform, frame: int = 0) -> Track:
+        """Return the track that starts at ``skill``'s ``frame`` (reset), placed at ``start``.
+
+        The robot starts inside the commanded skill, so the track counts as in T from step 0.
+        """
+        node = self.graph.frame_node(skill, frame)
+        plan = Plan(node, PlannedPath((Segment("skill", node, node),), (), 0.0, True))
+        return self._layout(plan, target_prefix(self.graph, skill, tau), start, 0.0, reach=0)

@@ -1,0 +1,222 @@
+"""Online scheduling on the built-in graph with scripted robot states (Problem A triggers)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scheduler_helpers import Clock, builtin_setup, frame_state, make_scheduler, noisy, state_of
+
+from switch_app.motion.library import MotionLibrary
+from switch_app.reference.frame import FrameTable, yaw_of
+from switch_app.reference.source import ReferenceSource
+from switch_app.scheduler import OnlineScheduler
+
+PLANNERS = ["graph", "nn"]
+
+
+def _root_steps(clock: Clock, n: int):
+    """Run n ticks on the reference; return per-tick root xy jumps (m), yaw jumps, modes."""
+    xy, yaw, modes = [], [], []
+    for _ in range(n):
+        clock.tick()
+        ref = clock.sched.current()
+        xy.append(ref.root_pos_w[0, :2].copy())
+        yaw.append(float(yaw_of(ref.root_quat_w[0])))
+        modes.append(clock.sched.mode)
+    jump = np.linalg.norm(np.diff(np.array(xy), axis=0), axis=1)
+    return jump, np.abs(np.diff(np.unwrap(yaw))), modes
+
+
+def test_frame_table_ids_are_graph_frame_nodes():
+    graph, table, _ = builtin_setup()
+    np.testing.assert_array_equal(graph.skill_offsets[:-1], table.skill_start)
+    assert graph.num_frames == table.num_frames and graph.num_nodes > graph.num_frames
+
+
+def test_reset_starts_at_frame_0_of_the_initial_skill():
+    s = make_scheduler()
+    assert isinstance(s, ReferenceSource) and s.num_envs == 1
+    ref = s.current()
+    assert ref.frame.tolist() == [0] and ref.kappa.tolist() == [0]
+    assert s.mode == "tracking" and not s.damping and s.finished().tolist() == [False]
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_init_attaches_on_the_robot_root(planner):
+    s = make_scheduler(planner=planner)
+    qpos, qvel = frame_state("stand", 0, yaw=1.0, xy=(3.0, -1.0))
+    s.observe(qpos, qvel, 0.0)
+    ref = s.current()
+    np.testing.assert_allclose(ref.root_pos_w[0, :2], qpos[:2], atol=1e-4)
+    np.testing.assert_allclose(yaw_of(ref.root_quat_w[0]), 1.0, atol=1e-4)
+    ev = [e for e in s.drain_events() if e["type"] == "path_installed"]
+    assert ev[-1]["trigger"] == "init" and ev[-1]["entry_check"] == "attach"
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_command_kick_from_stand_ends_in_kicks_prefix(planner):
+    s = make_scheduler(planner=planner)
+    c = Clock(s)
+    c.run(30)
+    s.command("kick")
+    c.run(2)
+    path = c.of("path_installed")[-1]
+    assert path["trigger"] == "command" and path["target"] == "kick[0:58]"
+    skill, first, last = path["segments"][-1]
+    assert skill == "kick" and first < 58 and last == 288  # runs on to kick's end
+    assert s.mode == "tracking" and s.snapshot()["commanded_skill"] == "kick"
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_cross_skill_hops_keep_the_reference_continuous(planner):
+    # Mid-dance, kick's prefix is not within A: the planner must hop (with buffers).
+    s = make_scheduler(planner=planner, initial_skill="dance")
+    c = Clock(s)
+    c.run(120)
+    s.command("kick")
+    jump, yaw_jump, modes = _root_steps(c, 200)
+    path = c.of("path_installed")[-1]
+    assert path["transitions"] and path["reached"] and path["segments"][0][0] == "dance"
+    assert jump.max() < 0.03 and yaw_jump.max() < 0.05
+    assert {"transitioning", "buffer"} <= set(modes) and modes[-1] == "tracking"
+    assert s.snapshot()["current"]["skill"] == "kick"
+
+
+def test_noisy_tracking_stays_attached():
+    rng = np.random.default_rng(0)
+    s = make_scheduler(initial_skill="walk")
+    c = Clock(s)
+    c.tick()
+    for _ in range(200):
+        c.tick(noisy(state_of(s.current()), rng, q=0.01, qd=0.05))
+        assert s.snapshot()["sim"] < s.cfg.A
+    assert s.mode == "tracking" and not c.of("replan") and not c.of("estop")
+
+
+def test_walk_loops_at_its_end():
+    s = make_scheduler(initial_skill="walk")
+    c = Clock(s)
+    c.run(396 + 20)
+    replans = c.of("replan")
+    assert [e["trigger"] for e in replans] == ["approaching_end"]
+    loop = c.of("path_installed")[-1]
+    assert loop["trigger"] == "approaching_end" and loop["segments"][-1][0] == "walk"
+    assert s.mode == "tracking" and s.snapshot()["current"]["frame"] < 40
+
+
+def test_kick_holds_its_last_frame_still():
+    s = make_scheduler()
+    c = Clock(s)
+    c.run(2)
+    s.command("kick")
+    c.run(289 + 30)
+    assert c.of("hold") and not c.of("replan")
+    ref = s.current()
+    cur = s.snapshot()["current"]
+    assert (cur["skill"], cur["frame"]) == ("kick", 288)
+    assert not ref.joint_vel.any() and not ref.body_lin_vel_w.any()
+    assert s.mode == "tracking" and s.finished().tolist() == [False]
+    s.command("kick")  # commanding the held skill again restarts it
+    c.run(2)
+    assert c.of("path_installed")[-1]["trigger"] == "command"
+
+
+def test_same_skill_command_is_ignored_while_running():
+    s = make_scheduler(initial_skill="walk")
+    c = Clock(s)
+    c.run(10)
+    s.command("walk")
+    c.run(2)
+    assert (
+        c.of("switch_requested")[-1]["ignored"] and c.of("path_installed")[-1]["trigger"] == "init"
+    )
+
+
+def test_error_between_a_and_b_replans_with_cooldown():
+    rng = np.random.default_rng(1)
+    s = make_scheduler(initial_skill="walk")
+    c = Clock(s)
+    c.tick()
+    for _ in range(50):  # 1 s with joint-velocity error 0.35 rad/s: sim ~ 8, A < sim < B
+        c.tick(noisy(state_of(s.current()), rng, q=0.0, qd=0.35))
+    drift = [e for e in c.of("replan") if e["trigger"] == "drift"]
+    assert 1 <= len(drift) <= 2 and not c.of("estop")
+    assert all(
+        b["t"] - a["t"] >= s.cfg.replan_cooldown_s for a, b in zip(drift, drift[1:], strict=False)
+    )
+
+
+def test_distant_entry_gets_entry_buffers():
+    # sim ~ 9 from every frame: A < sim < B, so the entry is planned, placed on the robot
+    # and reached through ceil(9 / 10) = 1 buffer step (kappa 1), then tracked.
+    rng = np.random.default_rng(2)
+    s = make_scheduler()
+    state = noisy(frame_state("stand", 0), rng, q=0.0, qd=0.4)
+    s.observe(*state, 0.0)
+    info = s.snapshot()["path"]["entry"]
+    assert s.cfg.A < info["distance"] < s.cfg.B and info["buffers"] == 1
+    assert s.mode == "buffer" and s.current().kappa.tolist() == [1]
+    s.step()  # the first step after an install with entry buffers is held
+    assert s.current().kappa.tolist() == [1]
+    s.observe(*state, 0.02)
+    s.step()
+    assert s.current().kappa.tolist() == [0] and s.mode == "tracking"
+
+
+def test_planner_switch_and_bad_names():
+    s = make_scheduler()
+    c = Clock(s)
+    c.run(2)
+    s.set_planner("nn")
+    s.command("dance")
+    c.run(2)
+    assert c.of("planner_changed") and c.of("path_installed")[-1]["planner"] == "nn"
+    assert s.snapshot()["planner"] == "nn"
+    with pytest.raises(KeyError):
+        s.set_planner("astar")
+    with pytest.raises(KeyError):
+        s.command("backflip")
+
+
+def test_snapshot_and_events_are_plain_data():
+    s = make_scheduler()
+    c = Clock(s)
+    c.run(3)
+    s.command("dance")
+    c.run(3)
+    snap = s.snapshot()
+    json.dumps(snap)
+    json.dumps(c.events)
+    assert {"mode", "sim", "A", "B", "path", "plan_latency_ms", "target"} <= set(snap)
+    assert snap["path"]["segments"] and all(len(seg) == 3 for seg in snap["path"]["segments"])
+    assert all({"t", "type"} <= set(e) for e in c.events)
+
+
+def test_graph_and_table_of_other_libraries_are_refused(synthetic_clip):
+    graph, _, feat = builtin_setup()
+    other = FrameTable(MotionLibrary("other", (synthetic_clip,)))
+    with pytest.raises(ValueError):
+        OnlineScheduler(graph, other, feat)
+
+
+def test_start_at_is_used_by_the_next_reset_only():
+    graph, _, _ = builtin_setup()
+    s = make_scheduler()
+    c = Clock(s)
+    c.run(3)
+    s.start_at("kick", 50)
+    s.reset(np.zeros(1, np.int64))  # what the env does right after
+    assert s.current().frame.tolist() == [graph.frame_node("kick", 50)]
+    assert s.mode == "tracking" and s.snapshot()["commanded_skill"] == "kick"
+    s.drain_events()
+    c.events.clear()
+    c.tick()  # robot on the reference: no initialisation replan, it plays on
+    assert not c.of("path_installed") and s.snapshot()["current"]["frame"] == 51
+    s.reset(np.zeros(1, np.int64))
+    assert (
+        s.snapshot()["current"]["skill"] == "stand" and s.snapshot()["commanded_skill"] == "stand"
+    )
+    with pytest.raises((KeyError, IndexError)):
+        s.start_at("kick", 10_000)

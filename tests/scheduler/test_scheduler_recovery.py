@@ -1,0 +1,139 @@
+"""E-stop and safety recovery on the built-in graph (Problem B), both planners."""
+
+from __future__ import annotations
+
+import pytest
+from scheduler_helpers import Clock, frame_state, make_scheduler
+
+PLANNERS = ["graph", "nn"]
+LYING = ("lie_down", 475)
+
+
+def _fallen(planner: str, skill: str = "walk"):
+    """Walk for a while, then the robot lies still (a fall): returns the clock and the state."""
+    s = make_scheduler(planner=planner)
+    c = Clock(s)
+    c.run(2)
+    s.command(skill)
+    c.run(40)
+    c.events.clear()
+    return c, frame_state(*LYING, yaw=0.5, xy=(1.0, 2.0), still=True)
+
+
+def _run_until(clock: Clock, kind: str, limit: int, state=None) -> int:
+    for i in range(limit):
+        clock.tick(state)
+        if clock.of(kind):
+            return i
+    raise AssertionError(f"no '{kind}' event within {limit} ticks: {clock.types()}")
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_divergence_estops_after_diverge_ticks(planner):
+    c, lying = _fallen(planner)
+    s = c.sched
+    c.run(2, lying)
+    assert not s.damping  # 2 checks with sim >= B: not yet
+    c.tick(lying)
+    (ev,) = c.of("estop")
+    assert ev["reason"] == "tracking_diverged" and ev["sim"] >= s.cfg.B
+    assert s.damping and s.mode == "estop"
+    frame = s.snapshot()["current"]["frame"]
+    c.run(5, lying)  # the reference is held during the e-stop
+    assert s.snapshot()["current"]["frame"] == frame
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_recovery_waits_for_stationarity(planner):
+    c, (qpos, qvel) = _fallen(planner)
+    s = c.sched
+    rolling = qvel.copy()
+    rolling[3:6] = [0.0, 1.0, 0.0]  # still turning at 1 rad/s
+    c.run(150, (qpos, rolling))  # 3 s
+    assert s.mode == "estop" and not c.of("recovery_started")
+    t_still = c.t
+    i = _run_until(c, "recovery_started", 100, (qpos, qvel))
+    assert i * c.dt >= s.cfg.stationary_hold_s - 1e-9
+    assert c.of("recovery_started")[0]["t"] - t_still >= s.cfg.stationary_hold_s - 1e-9
+    assert s.mode == "recovering" and not s.damping
+
+
+def test_graph_recovery_routes_through_get_up():
+    c, lying = _fallen("graph")
+    s = c.sched
+    _run_until(c, "recovery_started", 200, lying)
+    path = c.of("path_installed")[-1]
+    assert path["trigger"] == "recovery" and path["target"] == "walk[0:80]"
+    skills = [seg[0] for seg in path["segments"]]
+    assert skills[0] in ("lie_down", "get_up") and "get_up" in skills and skills[-1] == "walk"
+    # The robot now follows the reference: recovered once it reaches walk's prefix.
+    _run_until(c, "recovered", 1500)
+    assert s.mode == "tracking" and s.snapshot()["current"]["skill"] == "walk"
+
+
+def test_nn_recovery_is_two_stage_through_get_up():
+    c, lying = _fallen("nn")
+    s = c.sched
+    _run_until(c, "recovery_started", 200, lying)
+    assert c.of("two_stage")
+    first = c.of("path_installed")[-1]
+    assert first["target"] == "get_up[0:95]" and s.snapshot()["stage_target"] is None
+    assert s.mode == "recovering"
+    _run_until(c, "recovered", 1500)
+    installs = c.of("path_installed")
+    assert [e["trigger"] for e in installs][1] == "recovery_stage2"
+    assert installs[1]["target"] == "walk[0:80]" and installs[1]["segments"][0][0] == "get_up"
+    assert s.mode == "tracking" and s.snapshot()["current"]["skill"] == "walk"
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_standing_robot_under_a_lying_reference(planner):
+    s = make_scheduler(planner=planner)
+    c = Clock(s)
+    c.run(2)
+    s.command("lie_down")
+    c.run(480)  # to lie_down's held last frame
+    c.events.clear()
+    standing = frame_state("stand", 0, still=True)
+    _run_until(c, "recovery_started", 200, standing)
+    assert c.of("estop")[0]["reason"] == "tracking_diverged"
+    path = c.of("path_installed")[-1]
+    assert path["target"] == "lie_down[0:96]" and path["segments"][-1][0] == "lie_down"
+    assert path["entry"]["distance"] < s.cfg.A  # a standing entry, not a lying one
+
+
+def test_user_estop_damps_at_once_and_waits_for_release():
+    s = make_scheduler()
+    c = Clock(s)
+    c.run(5)
+    s.estop()
+    assert s.damping  # before the next observe
+    still = frame_state("stand", 0, still=True)
+    c.run(200, still)
+    assert c.of("estop")[0]["reason"] == "user" and s.mode == "estop"
+    assert not c.of("recovery_started")
+    s.command("kick")  # retargets the recovery without releasing the e-stop
+    c.run(5, still)
+    assert c.of("switch_requested")[-1]["deferred"] and s.mode == "estop"
+    s.release()
+    _run_until(c, "recovery_started", 100, still)
+    assert c.of("path_installed")[-1]["target"] == "kick[0:58]"
+
+
+def test_no_entry_at_init_estops():
+    s = make_scheduler()
+    qpos, qvel = frame_state("stand", 0)
+    qvel[6:] = 3.0  # every joint at 3 rad/s: d >= 87 from every frame
+    Clock(s).tick((qpos, qvel))
+    assert s.mode == "estop" and s.snapshot()["estop"]["reason"] == "no_entry"
+
+
+def test_recovery_is_deferred_while_no_frame_is_close_enough():
+    c, (qpos, qvel) = _fallen("graph")
+    s = c.sched
+    qpos[7:] += 1.2  # a pose > recovery_max_entry from every lying frame
+    c.run(150, (qpos, qvel))
+    deferred = c.of("recovery_deferred")
+    assert len(deferred) >= 2 and deferred[0]["nearest"] > s.cfg.recovery_max_entry
+    assert deferred[1]["t"] - deferred[0]["t"] >= s.cfg.replan_cooldown_s - 1e-9
+    assert s.mode == "estop" and not c.of("recovery_started")
