@@ -49,9 +49,11 @@ class GraphCfg:
     """``linear`` rule only: gaps up to this distance get no buffer nodes (d units)."""
     max_buffer_nodes: int = 10
     """Cap on buffer nodes per cross-skill edge (steps; 10 steps = 0.2 s at 50 fps)."""
-    switch_penalty: float = 10.0
+    switch_penalty: float = 30.0
     """lambda_sw: deployment cost added to every cross-skill hop (in consecutive-step units,
-    as c = 1 per consecutive edge)."""
+    as c = 1 per consecutive edge). 30 (0.6 s of frames): with 10, Graph-Search from lying
+    to walk made 7 hops bouncing between lie_down and get_up frames; with 30 it is
+    get_up -> kungfu squat -> walk in 3 hops."""
     count_buffer_steps: bool = True
     """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
     costs 1 like a consecutive step) when True, and d + lambda_sw when False."""
