@@ -17,7 +17,7 @@ from typing import Annotated, Any, Union
 
 import tyro
 
-from switch_app.cli import graph, motions, train
+from switch_app.cli import evaluate, graph, motions, train
 from switch_app.motion.clip import MotionError
 
 Command = tuple[type, Callable[[Any], object]]
@@ -38,6 +38,7 @@ COMMANDS: dict[str, Command | CommandGroup] = {
     "motions": CommandGroup(motions.DESCRIPTION, motions.SUBCOMMANDS),
     "graph": CommandGroup(graph.DESCRIPTION, graph.SUBCOMMANDS),
     "train": (train.TrainCommandConfig, train.run_train),
+    "eval": (evaluate.EvalConfig, evaluate.run_eval),
 }
 """Top-level name -> command or group; see the module docstring to add one."""
 DESCRIPTION = (

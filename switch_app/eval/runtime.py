@@ -121,6 +121,8 @@ class Runtime:
         self.t = 0.0
         self.tick_count = 0
         self.last_errors: dict[str, float] = {}
+        self.last_reward = 0.0
+        """Weighted reward of the last step, before dt and without the termination term."""
         self.timing = {"policy_ms": 0.0, "tick_ms": 0.0}
         self._obs = self.env.reset_all()
         self._snapshot = self._make_snapshot({})
@@ -181,6 +183,23 @@ class Runtime:
                 self._obs = self.env.reset_all()
                 self._push_left = 0
 
+    def start_at(self, skill: str, frame: int = 0) -> dict:
+        """Restart on ``skill``'s frame ``frame``: robot on the reference, clock at 0 (eval hook).
+
+        Queued commands and pushes are dropped; ``skill`` becomes the commanded skill.
+        """
+        while not self._commands.empty():
+            self._commands.get_nowait()
+        self.scheduler.start_at(skill, frame)
+        self._obs = self.env.reset_all()
+        self.scheduler.drain_events()
+        self._push_left, self.t, self.tick_count = 0, 0.0, 0
+        self.last_errors, self.last_reward = {}, 0.0
+        snap = self._make_snapshot({})
+        with self._lock:
+            self._snapshot = snap
+        return snap
+
     # --- loop ----------------------------------------------------------------------------
     def tick(self) -> dict:
         """Run one control step and return the new snapshot."""
@@ -203,6 +222,7 @@ class Runtime:
         self.t += self.env.cfg.dt
         self.tick_count += 1
         self.last_errors = {k: float(v[0]) for k, v in extras["errors"].items()}
+        self.last_reward = float(sum(v[0] for v in extras["terms"].values()))
         self.timing["tick_ms"] = (time.perf_counter() - t0) * 1e3
         snap = self._make_snapshot({"commands": applied})
         with self._lock:

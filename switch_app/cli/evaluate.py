@@ -1,0 +1,209 @@
+"""``switch eval``: skill-switching levels (Table I) and push recovery (Fig. 5) (layer: cli).
+
+Examples::
+
+    switch eval --policy policies/default/checkpoint.pt --trials 50 --out runs/eval
+    switch eval --policy none --policy policies/default --levels easy,hard --trials 10
+    switch eval --policy policies/default --push-force 25 --json          # perturbed levels
+    switch eval --scenario push-recovery --policy policies/default --trials 10 --out runs/push
+
+``--policy none`` (or no ``--policy``) runs without a network: zero residual, i.e. PD on the
+reference joints plus the balance prior, so the scheduler and the metrics can be checked on
+a fresh clone. Results are deterministic for a fixed ``--seed`` whatever ``--workers``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Literal
+
+import tyro
+
+from switch_app.eval.levels import (
+    LEVELS,
+    PushCfg,
+    PushRecoveryCfg,
+    TrialPlan,
+    make_plans,
+    make_push_recovery_plans,
+    parse_levels,
+)
+from switch_app.eval.report import (
+    markdown_table,
+    plot_errors_over_time,
+    plot_levels,
+    recovery_table,
+    report_dict,
+    summarise,
+    summarise_recovery,
+    write_json,
+)
+from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_tasks, with_series
+from switch_app.motion.manifest import load_library
+
+NO_POLICY = "none"
+NO_POLICY_LABEL = "none (PD+prior)"
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluate tracking policies on skill-switching levels or the push-recovery scenario."""
+
+    policy: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
+    """Checkpoint file or run folder (its checkpoint.pt); repeat to compare; 'none' = no
+    network (zero residual: PD + balance prior). Empty: 'none'."""
+    motions: str = "builtin"
+    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    levels: str = "easy,medium,hard"
+    """Comma-separated levels: easy = 1 skill switch, medium = 2, hard = 3."""
+    trials: int = 50
+    """Trials per level (paper: 50), or per mode in the push-recovery scenario."""
+    push_force: float = 0.0
+    """Random horizontal pushes of this force during level trials, N (paper: 25; 0: none)."""
+    push_duration: float = 0.2
+    """Duration of each random push, s."""
+    push_interval: tuple[float, float] = (1.5, 3.0)
+    """Range of the time between random pushes, s."""
+    seed: int = 0
+    """Seed of the trial plans (start states, targets, pushes)."""
+    skills: str | None = None
+    """Comma-separated skills to start on and command (None: every library skill)."""
+    scenario: Literal["levels", "push-recovery"] = "levels"
+    """``levels``: Table I; ``push-recovery``: Fig. 5, with and without scheduler recovery."""
+    workers: int = 2
+    """Worker processes (one Runtime and one thread each)."""
+    out: Path | None = None
+    """Folder for table.md, report.json, config.json and plots (None: print only)."""
+    json: bool = False
+    """Print the JSON report instead of the markdown table."""
+    trial: TrialCfg = field(default_factory=TrialCfg)
+    """Trial timing and thresholds (settle, hold, timeout, failure threshold ...)."""
+    recovery: PushRecoveryCfg = field(default_factory=PushRecoveryCfg)
+    """Push-recovery scenario: skill, force, duration, push time."""
+
+
+def resolve_policy(text: str) -> PolicySpec:
+    """Turn a --policy value into a PolicySpec ('none', a checkpoint or a run folder)."""
+    if text.strip().lower() == NO_POLICY:
+        return PolicySpec(NO_POLICY_LABEL, None)
+    path = Path(text)
+    if path.is_dir():
+        path = path / "checkpoint.pt"
+    if not path.is_file():
+        raise SystemExit(f"switch eval: error: no policy checkpoint at {path}")
+    label = path.parent.name if path.name == "checkpoint.pt" else path.stem
+    return PolicySpec(label, str(path))
+
+
+def resolve_policies(cfg: EvalConfig) -> list[PolicySpec]:
+    """Return one PolicySpec per --policy (unique labels), 'none' when there is none."""
+    specs = [resolve_policy(p) for p in (cfg.policy or (NO_POLICY,))]
+    seen: dict[str, int] = {}
+    out = []
+    for s in specs:
+        n = seen[s.label] = seen.get(s.label, 0) + 1
+        label = s.label if n == 1 else f"{s.label}#{n}"
+        out.append(dataclasses.replace(s, label=label, motions=cfg.motions))
+    return out
+
+
+def make_eval_plans(cfg: EvalConfig, skill_len: dict[str, int]) -> list[TrialPlan]:
+    """Draw the trial plans of the run (levels or push recovery)."""
+    if cfg.scenario == "push-recovery":
+        if cfg.recovery.skill not in skill_len:
+            raise SystemExit(f"switch eval: error: no skill {cfg.recovery.skill!r} in the motions")
+        return make_push_recovery_plans(cfg.trials, cfg.seed, cfg.recovery)
+    levels = parse_levels(cfg.levels)
+    push = PushCfg(cfg.push_force, cfg.push_duration, cfg.push_interval)
+    t = cfg.trial
+    horizon = t.settle_s + max(LEVELS[lv] for lv in levels) * (t.timeout_s + t.hold_s)
+    return make_plans(levels, cfg.trials, cfg.seed, skill_len, push, horizon)
+
+
+def skill_lengths(cfg: EvalConfig) -> dict[str, int]:
+    """Frames per skill of the library, restricted to --skills."""
+    library = load_library(cfg.motions)
+    lengths = {c.name: c.num_frames for c in library.clips}
+    if cfg.skills is None:
+        return lengths
+    names = [s.strip() for s in cfg.skills.split(",") if s.strip()]
+    missing = [n for n in names if n not in lengths]
+    if missing:
+        raise SystemExit(f"switch eval: error: unknown skills {missing}; have {list(lengths)}")
+    return {n: lengths[n] for n in names}
+
+
+def make_tasks(cfg: EvalConfig, specs: list[PolicySpec], plans: list[TrialPlan]):
+    """Every (policy, mode, plan) task; push recovery runs both recovery modes."""
+    modes = ("scheduler", "none") if cfg.scenario == "push-recovery" else ("scheduler",)
+    tasks = [TrialTask(s, p, cfg.trial, m) for s in specs for m in modes for p in plans]
+    return with_series(tasks, cfg.trial.series_trials)
+
+
+def _progress(total: int):
+    done = [0]
+
+    def report(r) -> None:
+        done[0] += 1
+        ok = "ok" if r.success else "FAIL"
+        print(
+            f"[{done[0]}/{total}] {r.policy} {r.mode} {r.plan.level} #{r.plan.index}: {ok}",
+            file=sys.stderr,
+        )
+
+    return report
+
+
+def write_outputs(out: Path, cfg: EvalConfig, rows, results, report: dict) -> None:
+    """Write table.md, report.json, config.json and the plots into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    text = recovery_table(rows) if cfg.scenario == "push-recovery" else markdown_table(rows)
+    (out / "table.md").write_text(text)
+    write_json(out / "report.json", report)
+    write_json(out / "config.json", json.loads(json.dumps(dataclasses.asdict(cfg), default=str)))
+    if cfg.scenario == "levels":
+        plot_levels(rows, out / "levels.png")
+    plot_errors_over_time(results, out / "errors_over_time.png")
+
+
+def run_eval(cfg: EvalConfig) -> dict:
+    """Run the evaluation, print the table (or JSON), write --out; return the report dict."""
+    specs = resolve_policies(cfg)
+    try:
+        plans = make_eval_plans(cfg, skill_lengths(cfg))
+    except ValueError as e:
+        raise SystemExit(f"switch eval: error: {e}") from None
+    tasks = make_tasks(cfg, specs, plans)
+    results = run_tasks(tasks, cfg.workers, progress=_progress(len(tasks)))
+    rows = summarise_recovery(results) if cfg.scenario == "push-recovery" else summarise(results)
+    meta = {
+        "scenario": cfg.scenario,
+        "seed": cfg.seed,
+        "trials": cfg.trials,
+        "levels": cfg.levels,
+        "push_force": cfg.push_force,
+        "motions": cfg.motions,
+        "policies": [dataclasses.asdict(s) for s in specs],
+    }
+    report = report_dict(rows, results, meta)
+    if cfg.out is not None:
+        write_outputs(cfg.out, cfg, rows, results, report)
+    if cfg.json:
+        trials = [{k: v for k, v in t.items() if k != "series"} for t in report["trials"]]
+        print(json.dumps({**report, "trials": trials}, indent=1))
+    else:
+        print(recovery_table(rows) if cfg.scenario == "push-recovery" else markdown_table(rows))
+    return report
+
+
+def main() -> None:
+    """Parse ``switch eval`` arguments and run."""
+    run_eval(tyro.cli(EvalConfig))
+
+
+if __name__ == "__main__":
+    main()

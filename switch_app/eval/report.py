@@ -1,0 +1,291 @@
+"""Aggregate trial results into Table I rows, markdown, JSON and plots (layer: eval).
+
+Rows are (policy, level); SSR is the share of trials that reached every commanded target
+without failing, NR and the errors are pooled over all imitation frames of the level
+(``metrics.pooled_means``: NR = 1/T sum_t r_bar_t with T the frames processed).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from switch_app.eval.metrics import METRIC_NAMES, pooled_means
+from switch_app.eval.trials import TrialResult
+
+COLUMNS: tuple[tuple[str, str, bool], ...] = (
+    ("ssr", "SSR (%) ↑", True),
+    ("nr", "NR ↑", True),
+    ("g_mpbpe", "E_g-mpbpe (m) ↓", False),
+    ("mpbpe", "E_mpbpe (m) ↓", False),
+    ("mpjpe", "E_mpjpe (rad) ↓", False),
+    ("mpjve", "E_mpjve (rad/frame) ↓", False),
+    ("mpbve", "E_mpbve (m/frame) ↓", False),
+    ("mpbae", "E_mpbae (m/frame²) ↓", False),
+)
+"""Paper Table I columns: (key, header, higher is better)."""
+EXTRA_COLUMNS = (
+    ("switch_rate", "switches ok (%)"),
+    ("time_to_reach", "t_reach (s)"),
+    ("falls", "falls"),
+    ("estops", "e-stops"),
+    ("recoveries", "recoveries"),
+)
+"""Columns after the paper's: per-switch success, mean time to reach a target, event counts."""
+
+
+@dataclass(frozen=True)
+class LevelSummary:
+    """One table row: a policy on one level."""
+
+    policy: str
+    level: str
+    trials: int
+    ssr: float
+    """Trials that reached every target and never failed, %."""
+    switch_rate: float
+    """Commanded targets reached (before any failure), %."""
+    time_to_reach: float
+    """Mean time from command to reaching a target, over reached targets, s."""
+    nr: float
+    g_mpbpe: float
+    mpbpe: float
+    mpjpe: float
+    mpjve: float
+    mpbve: float
+    mpbae: float
+    falls: int
+    estops: int
+    recoveries: int
+    frames: int
+    """Imitation frames pooled into NR and the position errors."""
+
+
+def _mean(xs: Sequence[float]) -> float:
+    return float(np.mean(xs)) if len(xs) else float("nan")
+
+
+def summarise_level(policy: str, level: str, results: Sequence[TrialResult]) -> LevelSummary:
+    """Pool one (policy, level) group of trials into a table row."""
+    means = pooled_means([r.sums for r in results])
+    reached = [ok for r in results for ok in r.reached]
+    times = [t for r in results for t in r.time_to_reach if t is not None]
+    return LevelSummary(
+        policy=policy,
+        level=level,
+        trials=len(results),
+        ssr=100.0 * _mean([float(r.success) for r in results]),
+        switch_rate=100.0 * _mean([float(x) for x in reached]),
+        time_to_reach=_mean(times),
+        nr=means["nr"],
+        **{k: means[k] for k in METRIC_NAMES},
+        falls=sum(r.falls for r in results),
+        estops=sum(r.estops for r in results),
+        recoveries=sum(r.recoveries for r in results),
+        frames=sum(r.sums["nr"][1] for r in results),
+    )
+
+
+def summarise(results: Sequence[TrialResult]) -> list[LevelSummary]:
+    """Group results by (policy, level), keeping first-seen order, and summarise each."""
+    groups: dict[tuple[str, str], list[TrialResult]] = {}
+    for r in results:
+        groups.setdefault((r.policy, r.plan.level), []).append(r)
+    return [summarise_level(p, lv, rs) for (p, lv), rs in groups.items()]
+
+
+# --- markdown -----------------------------------------------------------------------------------
+def _fmt(v: float, key: str) -> str:
+    if isinstance(v, float) and math.isnan(v):
+        return "–"
+    if key in ("falls", "estops", "recoveries"):
+        return str(int(v))
+    return f"{v:.2f}" if key in ("ssr", "switch_rate", "time_to_reach") else f"{v:.3f}"
+
+
+def _best(rows: Sequence[LevelSummary], key: str, higher: bool) -> float | None:
+    vals = [getattr(r, key) for r in rows if not math.isnan(getattr(r, key))]
+    if len(rows) < 2 or not vals:
+        return None
+    return max(vals) if higher else min(vals)
+
+
+def _row(r: LevelSummary, peers: Sequence[LevelSummary]) -> str:
+    cells = [f"{r.policy} (n={r.trials})"]
+    for key, _, higher in COLUMNS:
+        text, best = _fmt(getattr(r, key), key), _best(peers, key, higher)
+        cells.append(f"**{text}**" if best is not None and text == _fmt(best, key) else text)
+    cells += [_fmt(getattr(r, key), key) for key, _ in EXTRA_COLUMNS]
+    return "| " + " | ".join(cells) + " |"
+
+
+def markdown_table(rows: Sequence[LevelSummary]) -> str:
+    """Render rows in the paper's layout: a section per level, a row per policy, best in bold."""
+    headers = ["Method", *(h for _, h, _ in COLUMNS), *(h for _, h in EXTRA_COLUMNS)]
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    levels = list(dict.fromkeys(r.level for r in rows))
+    for lv in levels:
+        peers = [r for r in rows if r.level == lv]
+        lines.append(f"| ***{lv.title()}*** |" + " |" * (len(headers) - 1))
+        lines += [_row(r, peers) for r in peers]
+    return "\n".join(lines) + "\n"
+
+
+# --- JSON ---------------------------------------------------------------------------------------
+def _clean(x):
+    """Make floats JSON-safe (NaN -> None) through nested containers."""
+    if isinstance(x, float):
+        return None if math.isnan(x) or math.isinf(x) else x
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.generic):
+        return _clean(x.item())
+    return x
+
+
+def report_dict(rows: Sequence, results: Sequence, meta: dict) -> dict:
+    """Return the JSON report: run settings, table rows and per-trial results."""
+    return _clean(
+        {
+            "meta": meta,
+            "rows": [asdict(r) for r in rows],
+            "trials": [r.to_dict() for r in results],
+        }
+    )
+
+
+def write_json(path: Path, report: dict) -> Path:
+    """Write a report dict as indented JSON."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(report, indent=1) + "\n")
+    return path
+
+
+# --- push recovery ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RecoverySummary:
+    """Push-recovery scenario (paper Fig. 5) for one policy and one recovery mode."""
+
+    policy: str
+    mode: str
+    """``scheduler`` (e-stop + replanning) or ``none`` (the reference keeps playing)."""
+    trials: int
+    fell: float
+    """Trials in which the push knocked the robot over, %."""
+    recovery_rate: float
+    """Trials that resumed tracking the commanded skill, %."""
+    time_to_resume: float
+    """Mean time from the push to resumed tracking, over recovered trials, s."""
+    estops: int
+
+
+def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
+    """Group push-recovery results by (policy, mode)."""
+    groups: dict[tuple[str, str], list[TrialResult]] = {}
+    for r in results:
+        groups.setdefault((r.policy, r.mode), []).append(r)
+    out = []
+    for (policy, mode), rs in groups.items():
+        times = [r.resume_time for r in rs if r.resume_time is not None]
+        out.append(
+            RecoverySummary(
+                policy=policy,
+                mode=mode,
+                trials=len(rs),
+                fell=100.0 * _mean([float(r.falls > 0) for r in rs]),
+                recovery_rate=100.0 * _mean([float(r.resume_time is not None) for r in rs]),
+                time_to_resume=_mean(times),
+                estops=sum(r.estops for r in rs),
+            )
+        )
+    return out
+
+
+def recovery_table(rows: Sequence[RecoverySummary]) -> str:
+    """Markdown table of the push-recovery scenario."""
+    lines = [
+        "| Method | recovery | fell (%) | recovered (%) ↑ | time to resume (s) ↓ | e-stops |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        t = "–" if math.isnan(r.time_to_resume) else f"{r.time_to_resume:.2f}"
+        lines.append(
+            f"| {r.policy} (n={r.trials}) | {r.mode} | {r.fell:.1f} | {r.recovery_rate:.1f} "
+            f"| {t} | {r.estops} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+# --- plots --------------------------------------------------------------------------------------
+def plot_levels(rows: Sequence[LevelSummary], path: Path) -> Path:
+    """Plot grouped bars per metric: one group per level, one bar per policy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    levels = list(dict.fromkeys(r.level for r in rows))
+    policies = list(dict.fromkeys(r.policy for r in rows))
+    fig, axes = plt.subplots(2, 4, figsize=(16, 6.5))
+    width = 0.8 / max(len(policies), 1)
+    x = np.arange(len(levels))
+    for ax, (key, header, _) in zip(axes.flat, COLUMNS, strict=True):
+        for i, p in enumerate(policies):
+            by_level = {r.level: getattr(r, key) for r in rows if r.policy == p}
+            vals = [by_level.get(lv, np.nan) for lv in levels]
+            ax.bar(x + (i - (len(policies) - 1) / 2) * width, vals, width, label=p)
+        ax.set_xticks(x, levels)
+        ax.set_title(header)
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_errors_over_time(
+    results: Sequence[TrialResult], path: Path, per_group: int = 2, threshold: float = 0.5
+) -> Path:
+    """E_mpbpe over time for the first trials of each (policy, level) with their events."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shown: dict[tuple[str, str, str], list[TrialResult]] = {}
+    for r in results:
+        if r.series is not None:
+            shown.setdefault((r.policy, r.mode, r.plan.level), []).append(r)
+    groups = [(k, rs[:per_group]) for k, rs in shown.items()]
+    fig, axes = plt.subplots(max(len(groups), 1), 1, figsize=(11, 2.4 * max(len(groups), 1)))
+    for ax, ((policy, mode, level), rs) in zip(np.atleast_1d(axes), groups, strict=False):
+        for r in rs:
+            line = ax.plot(r.series["t"], r.series["mpbpe"], lw=1.0, label=_trial_label(r))[0]
+            for t, kind, _ in r.marks:
+                style = {"command": ":", "reached": "-", "push": "--", "estop": "-."}.get(kind)
+                if style:
+                    ax.axvline(t, color=line.get_color(), ls=style, lw=0.7, alpha=0.7)
+        ax.axhline(threshold, color="k", lw=0.8)
+        ax.set_ylabel("E_mpbpe (m)")
+        ax.set_title(f"{policy} [{mode}] {level}  (: command, | reached, -- push, -. e-stop)")
+        ax.legend(fontsize=7, loc="upper right")
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _trial_label(r: TrialResult) -> str:
+    p = r.plan
+    seq = " > ".join((f"{p.start_skill}@{p.start_frame}", *p.targets))
+    return f"#{p.index}: {seq}" + ("" if r.success or not p.targets else " (failed)")

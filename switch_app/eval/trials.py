@@ -1,0 +1,399 @@
+"""Run evaluation trials on the Runtime: scripted skill commands, pushes, recording (layer: eval).
+
+One trial = one :class:`TrialPlan` on a :class:`Runtime`: the robot and the reference start on
+(start_skill, start_frame), the robot settles for ``settle_s``, then the targets are commanded
+through the scheduler one after the other. A target counts as *reached* at the first tick
+where the scheduler reports mode ``tracking`` on it (the reference entered T_cmd, the
+target's first tau of frames, outside buffers and e-stops); the next target is commanded
+``hold_s`` later, or ``timeout_s`` after the command when the target is never reached.
+Every tick records robot and reference keypoints, joints and the weighted reward for
+``metrics``.
+
+*Imitation* frames (the paper's "at any point during imitation", where the 0.5 m failure
+rule and the metrics apply) are, by default, all frames of the trial up to its failure,
+e-stop damping included. Excluding damping (``exclude_estop``) sounds natural, since the
+policy is overridden there, but the scheduler's e-stop (sim >= B for ``diverge_ticks``) trips
+early in a fall, before E_mpbpe reaches 0.5 m (seen in zero-residual runs on the built-in
+skills), so a fall would then rarely fail a trial.
+
+Trials run in parallel with one Runtime per worker process and a single thread per worker.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from switch_app.eval import metrics
+from switch_app.eval.levels import TrialPlan
+
+
+@dataclass(frozen=True)
+class TrialCfg:
+    """Timing and thresholds of one trial."""
+
+    settle_s: float = 0.5
+    """Time on the start state before the first command, s."""
+    hold_s: float = 2.0
+    """Time a reached target is held before the next command, s."""
+    timeout_s: float = 10.0
+    """Time after a command at which an unreached target counts as missed, s."""
+    fail_threshold: float = metrics.FAIL_THRESHOLD
+    """E_mpbpe during imitation above which the trial fails, m (paper: 0.5)."""
+    stop_on_failure: bool = True
+    """End a level trial at its failure (as the training env terminates there)."""
+    exclude_estop: bool = False
+    """Leave e-stop damping frames out of 'imitation' (failure rule and metrics); off by
+    default, see the module docstring."""
+    fall_height: float = 0.4
+    """A fall: the root drops below this height, m (the G1 stands at 0.76), while the
+    reference root is more than ``TerminationCfg.root_height_threshold`` higher (so lying
+    down on purpose is not a fall)."""
+    resume_threshold: float = 0.25
+    """E_mpbpe below which the robot counts as tracking again after an e-stop or push, m."""
+    resume_hold_s: float = 1.0
+    """How long that must last to count as a recovery, s."""
+    recovery_horizon_s: float = 20.0
+    """Push-recovery scenario: time simulated after the push, s."""
+    series_trials: int = 3
+    """Keep the per-tick error series of the first this many trials per level (plots)."""
+
+
+@dataclass
+class TrialResult:
+    """Outcome of one trial (JSON-able through ``to_dict``)."""
+
+    policy: str
+    mode: str
+    """``scheduler`` or ``none`` (push-recovery without the scheduler's recovery)."""
+    plan: TrialPlan
+    success: bool
+    """Every target reached and no failure."""
+    failed_at: float | None
+    """Time of the first imitation frame with E_mpbpe > fail_threshold, s."""
+    reached: tuple[bool, ...]
+    time_to_reach: tuple[float | None, ...]
+    """Per target: command -> reached, s (None: missed, or cut by a failure)."""
+    sums: dict[str, tuple[float, int]]
+    """Pooled (sum, count) of NR and each error (``metrics.trace_sums``)."""
+    falls: int
+    estops: int
+    recoveries: int
+    recovery_times: tuple[float, ...]
+    """Per recovery: e-stop start -> tracking resumed, s."""
+    resume_time: float | None
+    """Push-recovery scenario: push start -> tracking resumed, s (None: never)."""
+    duration: float
+    """Simulated time, s."""
+    marks: list[tuple[float, str, str]] = field(default_factory=list)
+    """(t, kind, label): command, reached, push, estop, failed."""
+    series: dict[str, list[float]] | None = None
+    """Per-tick t, mpbpe, g_mpbpe (only for the first trials of a level)."""
+
+    def to_dict(self) -> dict:
+        """Return a JSON-able dict (the plan inlined)."""
+        return asdict(self)
+
+
+# --- recording ----------------------------------------------------------------------------------
+class Recorder:
+    """Per-tick arrays of one trial, read from the env right after each tick."""
+
+    FIELDS = (
+        "robot_body_pos_w ref_body_pos_w robot_root_pos_w robot_root_quat_w ref_root_pos_w "
+        "ref_root_quat_w robot_joint_pos ref_joint_pos reward imitating"
+    ).split()
+
+    def __init__(self, exclude_estop: bool = False) -> None:
+        self.exclude_estop = exclude_estop
+        """Damping frames do not count as imitation."""
+        extra = ("t", "skill", "kappa", "damping", "mpbpe", "g_mpbpe")
+        self.rows: dict[str, list] = {k: [] for k in (*self.FIELDS, *extra)}
+
+    def add(self, runtime, snap: dict) -> None:
+        """Append the state after ``runtime.tick()`` returned ``snap``."""
+        robot, ref = runtime.env.robot_state(), runtime.env.source.current()
+        damping = bool(runtime.scheduler.damping)
+        row = {
+            "robot_body_pos_w": robot.body_pos_w[0],
+            "ref_body_pos_w": ref.body_pos_w[0],
+            "robot_root_pos_w": robot.root_pos_w[0],
+            "robot_root_quat_w": robot.root_quat_w[0],
+            "ref_root_pos_w": ref.root_pos_w[0],
+            "ref_root_quat_w": ref.root_quat_w[0],
+            "robot_joint_pos": robot.joint_pos[0],
+            "ref_joint_pos": ref.joint_pos[0],
+            "reward": runtime.last_reward,
+            "imitating": not (damping and self.exclude_estop),
+            "damping": damping,
+            "t": snap["t"],
+            "skill": snap["ref_skill"],
+            "kappa": snap["kappa"],
+            "mpbpe": snap["errors"]["mpbpe"],
+            "g_mpbpe": snap["errors"]["g_mpbpe"],
+        }
+        for k, v in row.items():
+            self.rows[k].append(np.array(v, copy=True) if isinstance(v, np.ndarray) else v)
+
+    def trace(self) -> metrics.TrackingTrace:
+        """Return the recorded trajectories as a TrackingTrace."""
+        return metrics.TrackingTrace(**{k: np.asarray(self.rows[k]) for k in self.FIELDS})
+
+    def array(self, key: str) -> np.ndarray:
+        """Return one recorded per-tick column."""
+        return np.asarray(self.rows[key])
+
+
+# --- one trial ----------------------------------------------------------------------------------
+def on_target(snap: dict, target: str) -> bool:
+    """Tell whether the scheduler tracks ``target`` (reference in T_cmd, no buffer/e-stop)."""
+    s = snap["scheduler"]
+    return (
+        s["mode"] == "tracking" and s["commanded_skill"] == target and snap["ref_skill"] == target
+    )
+
+
+def _push(runtime, plan_pushes: list, marks: list) -> None:
+    """Submit every push whose start time has come."""
+    from switch_app.eval.runtime import Push
+
+    while plan_pushes and plan_pushes[0].t <= runtime.t + 1e-9:
+        p = plan_pushes.pop(0)
+        runtime.submit(Push(p.force, p.duration))
+        marks.append((runtime.t, "push", f"{np.hypot(*p.force[:2]):.0f} N"))
+
+
+def run_level_trial(runtime, plan: TrialPlan, cfg: TrialCfg, policy: str, keep: bool):
+    """Run one level trial on ``runtime`` and return its TrialResult."""
+    from switch_app.eval.runtime import SwitchSkill
+
+    runtime.start_at(plan.start_skill, plan.start_frame)
+    rec, marks, pushes = Recorder(cfg.exclude_estop), [], list(plan.pushes)
+    n = len(plan.targets)
+    reached, ttr = [False] * n, [None] * n
+    k, t_cmd, t_next, fail = -1, 0.0, cfg.settle_s, None
+    steps = int(np.ceil((cfg.settle_s + n * (cfg.timeout_s + cfg.hold_s)) / runtime.env.cfg.dt))
+    for _ in range(steps + 1):
+        _push(runtime, pushes, marks)
+        if runtime.t >= t_next - 1e-9:  # next command: after the hold or the timeout
+            k += 1
+            if k == n:
+                break
+            runtime.submit(SwitchSkill(plan.targets[k]))
+            t_cmd, t_next = runtime.t, runtime.t + cfg.timeout_s
+            marks.append((t_cmd, "command", plan.targets[k]))
+        snap = runtime.tick()
+        rec.add(runtime, snap)
+        t = snap["t"]
+        if k >= 0 and not reached[k] and on_target(snap, plan.targets[k]):
+            reached[k], ttr[k], t_next = True, t - t_cmd, t + cfg.hold_s
+            marks.append((t, "reached", plan.targets[k]))
+        err = snap["errors"]["mpbpe"]
+        if fail is None and rec.rows["imitating"][-1] and err > cfg.fail_threshold:
+            fail = len(rec.rows["t"]) - 1
+            marks.append((t, "failed", f"{err:.2f} m"))
+            if cfg.stop_on_failure:
+                break
+    return _result(
+        runtime, rec, plan, cfg, (policy, "scheduler", keep), marks, (reached, ttr, fail)
+    )
+
+
+def run_recovery_trial(runtime, plan: TrialPlan, cfg: TrialCfg, policy: str, mode: str, keep):
+    """Push-recovery trial: play ``plan.start_skill``, push once, measure the time to resume."""
+    runtime.start_at(plan.start_skill, plan.start_frame)
+    rec, marks, pushes = Recorder(cfg.exclude_estop), [], list(plan.pushes)
+    dt = runtime.env.cfg.dt
+    for _ in range(int(np.ceil((plan.pushes[0].t + cfg.recovery_horizon_s) / dt))):
+        _push(runtime, pushes, marks)
+        rec.add(runtime, runtime.tick())
+    return _result(runtime, rec, plan, cfg, (policy, mode, keep), marks, ([], [], None))
+
+
+def fallen(rec: Recorder, fall_height: float, height_threshold: float) -> np.ndarray:
+    """(T,) bool: the robot is on the ground while its reference is not."""
+    z, z_ref = rec.array("robot_root_pos_w")[:, 2], rec.array("ref_root_pos_w")[:, 2]
+    return (z < fall_height) & (z_ref - z > height_threshold)
+
+
+def _events(rec: Recorder, cfg: TrialCfg, height_threshold: float, dt: float) -> dict:
+    """Falls, e-stops and recoveries (e-stop start -> tracking resumed) of a recorded trial."""
+    damping = rec.array("damping").astype(bool)
+    estops = metrics.rising_edges(damping)
+    ok = ~damping & (rec.array("mpbpe") < cfg.resume_threshold)
+    hold = int(round(cfg.resume_hold_s / dt))
+    times = []
+    for s in estops:
+        r = metrics.resume_index(ok, int(s), hold)
+        if r is not None:
+            times.append(float(r - s) * dt)
+    return {
+        "falls": len(metrics.rising_edges(fallen(rec, cfg.fall_height, height_threshold))),
+        "estops": len(estops),
+        "recoveries": len(times),
+        "recovery_times": tuple(times),
+    }
+
+
+def _resume_time(rec: Recorder, plan: TrialPlan, cfg: TrialCfg, dt: float) -> float | None:
+    """Push-recovery: time from the push start until tracking ``start_skill`` well again."""
+    if not plan.pushes or plan.targets:
+        return None
+    push = plan.pushes[0]
+    t = rec.array("t")
+    ok = ~rec.array("damping").astype(bool) & (rec.array("mpbpe") < cfg.resume_threshold)
+    ok &= rec.array("skill") == plan.start_skill
+    start = int(np.searchsorted(t, push.t + push.duration - 1e-9))
+    r = metrics.resume_index(ok, start, int(round(cfg.resume_hold_s / dt)))
+    return None if r is None else float(t[r] - push.t)
+
+
+def _result(runtime, rec, plan, cfg, who, marks, outcome) -> TrialResult:
+    """Reduce a recorded trial to its TrialResult."""
+    policy, mode, keep = who
+    reached, ttr, fail = outcome
+    env_cfg = runtime.env.cfg
+    t = rec.array("t")
+    sums = metrics.trace_sums(rec.trace(), metrics.max_reward(env_cfg.reward), upto=fail)
+    ev = _events(rec, cfg, env_cfg.termination.root_height_threshold, env_cfg.dt)
+    for i in metrics.rising_edges(rec.array("damping").astype(bool)):
+        marks.append((float(t[i]), "estop", ""))
+    resume = _resume_time(rec, plan, cfg, env_cfg.dt)
+    series = None
+    if keep:
+        series = {k: np.round(rec.array(k), 4).tolist() for k in ("t", "mpbpe", "g_mpbpe")}
+    return TrialResult(
+        policy=policy,
+        mode=mode,
+        plan=plan,
+        success=(all(reached) and fail is None) if plan.targets else resume is not None,
+        failed_at=None if fail is None else float(t[fail]),
+        reached=tuple(reached),
+        time_to_reach=tuple(ttr),
+        sums=sums,
+        resume_time=resume,
+        duration=float(t[-1]) if len(t) else 0.0,
+        marks=sorted(marks),
+        series=series,
+        **ev,
+    )
+
+
+# --- workers ------------------------------------------------------------------------------------
+NO_RECOVERY_B = 1e9
+"""B for the 'none' mode: never e-stop (with drift replans off, the reference keeps playing)."""
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """What a worker needs to build a Runtime: a checkpoint (or none) and the motions."""
+
+    label: str
+    """Row name in the table."""
+    checkpoint: str | None
+    """Path to checkpoint.pt; None = zero residual (reference joints + balance prior, PD)."""
+    motions: str = "builtin"
+    """Library name or folder (``load_library``)."""
+
+
+@dataclass(frozen=True)
+class TrialTask:
+    """One unit of work for a worker."""
+
+    spec: PolicySpec
+    plan: TrialPlan
+    cfg: TrialCfg
+    mode: str = "scheduler"
+    """``scheduler``: full online scheduler; ``none``: no e-stop or drift replanning."""
+    keep_series: bool = False
+
+
+_RUNTIMES: dict[tuple, object] = {}
+"""Per-process cache: (checkpoint, motions, mode) -> Runtime."""
+
+
+def runtime_cfg(mode: str):
+    """RuntimeCfg of a recovery mode (the scheduler's defaults, or recovery disabled)."""
+    from switch_app.eval.runtime import RuntimeCfg
+    from switch_app.scheduler import SchedulerCfg
+
+    if mode == "scheduler":
+        return RuntimeCfg()
+    if mode == "none":
+        return RuntimeCfg(scheduler=SchedulerCfg(B=NO_RECOVERY_B, drift_replan=False))
+    raise ValueError(f"unknown recovery mode {mode!r}; use scheduler or none")
+
+
+def get_runtime(spec: PolicySpec, mode: str):
+    """Return this process's Runtime for (spec, mode), building it on first use."""
+    key = (spec.checkpoint, spec.motions, mode)
+    if key not in _RUNTIMES:
+        from switch_app.eval.runtime import Runtime
+        from switch_app.motion.manifest import load_library
+
+        library = load_library(spec.motions)
+        if spec.checkpoint is None:
+            _RUNTIMES[key] = Runtime(library, None, runtime_cfg(mode))
+        else:
+            _RUNTIMES[key] = Runtime.from_checkpoint(
+                Path(spec.checkpoint), library, runtime_cfg(mode)
+            )
+    return _RUNTIMES[key]
+
+
+def run_task(task: TrialTask) -> TrialResult:
+    """Run one task in this process."""
+    rt = get_runtime(task.spec, task.mode)
+    if task.plan.targets:
+        return run_level_trial(rt, task.plan, task.cfg, task.spec.label, task.keep_series)
+    return run_recovery_trial(rt, task.plan, task.cfg, task.spec.label, task.mode, task.keep_series)
+
+
+def _init_worker() -> None:
+    """Pin each worker to one thread (the machine is shared; parallelism is across trials)."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_tasks(tasks: Sequence[TrialTask], workers: int = 2, progress=None) -> list[TrialResult]:
+    """Run tasks on ``workers`` processes (1: in this process); results in task order.
+
+    Results do not depend on ``workers``: a trial is a pure function of its plan, because
+    ``Runtime.start_at`` resets robot, reference, scheduler and clock.
+    """
+    if workers <= 1 or len(tasks) <= 1:
+        out = []
+        for t in tasks:
+            out.append(run_task(t))
+            if progress:
+                progress(out[-1])
+        return out
+    import multiprocessing as mp
+
+    env = os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = "1"  # spawned workers read it before importing numpy
+    try:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(min(workers, len(tasks)), initializer=_init_worker) as pool:
+            out = []
+            for r in pool.imap(run_task, tasks, chunksize=1):
+                out.append(r)
+                if progress:
+                    progress(r)
+            return out
+    finally:
+        if env is None:
+            os.environ.pop("OMP_NUM_THREADS", None)
+        else:
+            os.environ["OMP_NUM_THREADS"] = env
+
+
+def with_series(tasks: list[TrialTask], per_level: int) -> list[TrialTask]:
+    """Mark the first ``per_level`` trials of each (policy, mode, level) to keep series."""
+    return [replace(t, keep_series=t.plan.index < per_level) for t in tasks]

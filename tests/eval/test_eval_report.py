@@ -1,0 +1,108 @@
+"""Table rows, markdown layout, JSON and plots from hand-built trial results."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from switch_app.eval.levels import PushEvent, TrialPlan
+from switch_app.eval.report import (
+    markdown_table,
+    plot_errors_over_time,
+    plot_levels,
+    recovery_table,
+    report_dict,
+    summarise,
+    summarise_recovery,
+    write_json,
+)
+from switch_app.eval.trials import TrialResult
+
+KEYS = ("nr", "g_mpbpe", "mpbpe", "mpjpe", "mpjve", "mpbve", "mpbae")
+
+
+def _result(policy, level, index, success, err, frames=10, mode="scheduler", resume=None):
+    plan = TrialPlan(level, index, "stand", 3, ("walk",) * {"easy": 1, "hard": 3}.get(level, 0))
+    n = len(plan.targets)
+    return TrialResult(
+        policy=policy,
+        mode=mode,
+        plan=plan,
+        success=success,
+        failed_at=None if success else 1.0,
+        reached=(success,) * n,
+        time_to_reach=(1.5 if success else None,) * n,
+        sums={k: (err * frames, frames) for k in KEYS},
+        falls=0 if success else 1,
+        estops=0,
+        recoveries=0,
+        recovery_times=(),
+        resume_time=resume,
+        duration=3.0,
+        marks=[(0.5, "command", "walk"), (2.0, "reached", "walk")],
+        series={"t": [0.02, 0.04], "mpbpe": [0.1, 0.2], "g_mpbpe": [0.1, 0.3]},
+    )
+
+
+def _results():
+    return [
+        _result("a", "easy", 0, True, 0.1, frames=10),
+        _result("a", "easy", 1, False, 0.4, frames=30),
+        _result("b", "easy", 0, True, 0.05),
+        _result("a", "hard", 0, True, 0.2),
+        _result("b", "hard", 0, True, 0.3),
+    ]
+
+
+def test_eval_summary_pools_frames_and_counts_successes():
+    rows = summarise(_results())
+    assert [(r.policy, r.level) for r in rows] == [
+        ("a", "easy"),
+        ("b", "easy"),
+        ("a", "hard"),
+        ("b", "hard"),
+    ]
+    a = rows[0]
+    assert a.trials == 2 and a.ssr == 50.0 and a.switch_rate == 50.0
+    # frame-weighted: (0.1 * 10 + 0.4 * 30) / 40 = 0.325
+    assert a.mpbpe == pytest.approx(0.325)
+    assert a.time_to_reach == pytest.approx(1.5) and a.falls == 1 and a.frames == 40
+
+
+def test_eval_markdown_table_has_the_paper_layout():
+    text = markdown_table(summarise(_results()))
+    lines = text.strip().splitlines()
+    assert lines[0].startswith("| Method | SSR (%) ↑ | NR ↑ | E_g-mpbpe (m) ↓ | E_mpbpe (m) ↓")
+    assert "| ***Easy*** |" in text and "| ***Hard*** |" in text
+    assert text.index("***Easy***") < text.index("***Hard***")
+    easy_b = next(line for line in lines if line.startswith("| b (n=1)"))
+    assert "**100.00**" in easy_b and "**0.050**" in easy_b  # best SSR and lowest error bold
+    assert all(line.count("|") == lines[0].count("|") for line in lines)
+
+
+def test_eval_json_and_plots_are_written(tmp_path):
+    results = _results()
+    rows = summarise(results)
+    report = report_dict(rows, results, {"seed": 0})
+    path = write_json(tmp_path / "r.json", report)
+    back = json.loads(path.read_text())
+    assert back["rows"][0]["ssr"] == 50.0 and len(back["trials"]) == 5
+    assert back["trials"][1]["time_to_reach"] == [None]
+    assert plot_levels(rows, tmp_path / "levels.png").stat().st_size > 0
+    assert plot_errors_over_time(results, tmp_path / "err.png").stat().st_size > 0
+
+
+def test_eval_recovery_summary_rates_and_times():
+    push = (PushEvent(1.0, (500.0, 0.0, 0.0), 0.2),)
+    rs = [
+        _result("a", "push-recovery", 0, True, 0.1, resume=4.0),
+        _result("a", "push-recovery", 1, True, 0.1, resume=6.0),
+        _result("a", "push-recovery", 0, False, 0.1, mode="none"),
+    ]
+    for r in rs:
+        r.plan = TrialPlan("push-recovery", r.plan.index, "kick", 0, (), push)
+    rows = summarise_recovery(rs)
+    assert [(r.mode, r.recovery_rate) for r in rows] == [("scheduler", 100.0), ("none", 0.0)]
+    assert rows[0].time_to_resume == pytest.approx(5.0)
+    assert "| a (n=2) | scheduler | 0.0 | 100.0 | 5.00 |" in recovery_table(rows)

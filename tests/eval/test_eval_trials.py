@@ -1,0 +1,96 @@
+"""Trial runner on the real Runtime (no policy), determinism, and the ``switch eval`` CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from switch_app.cli.evaluate import EvalConfig, resolve_policies, run_eval
+from switch_app.cli.main import parse
+from switch_app.eval.levels import PushEvent, TrialPlan, make_plans
+from switch_app.eval.trials import (
+    PolicySpec,
+    TrialCfg,
+    TrialTask,
+    get_runtime,
+    run_task,
+    run_tasks,
+)
+
+TINY = TrialCfg(settle_s=0.1, hold_s=0.2, timeout_s=0.6, series_trials=1)
+NONE = PolicySpec("none", None)
+TINY_ARGS = [
+    "--trial.settle-s", "0.1",
+    "--trial.hold-s", "0.2",
+    "--trial.timeout-s", "0.6",
+    "--workers", "1",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def runtime():
+    return get_runtime(NONE, "scheduler")
+
+
+def test_eval_start_at_puts_robot_and_reference_on_the_frame(runtime):
+    snap = runtime.start_at("kick", 50)
+    table = runtime.table
+    assert snap["t"] == 0.0 and snap["ref_skill"] == "kick"
+    assert snap["ref_frame"] == table.frame_id(table.library.skill_names.index("kick"), 50)
+    np.testing.assert_allclose(snap["qpos"], snap["ref_qpos"], atol=1e-5)
+    assert snap["scheduler"]["commanded_skill"] == "kick"
+    runtime.tick()
+    assert runtime.snapshot()["ref_frame"] == snap["ref_frame"] + 1  # plays on, no replanning
+
+
+def test_eval_same_plan_gives_the_same_result_whatever_ran_before(runtime):
+    plan = TrialPlan("easy", 0, "stand", 20, ("walk",), (PushEvent(0.2, (25.0, 0, 0), 0.1),))
+    other = TrialPlan("easy", 1, "dance", 100, ("kick",))
+    a = run_task(TrialTask(NONE, plan, TINY))
+    run_task(TrialTask(NONE, other, TINY))
+    b = run_task(TrialTask(NONE, plan, TINY))
+    assert a.sums == b.sums and a.marks == b.marks and a.reached == b.reached
+    assert a.sums["nr"][1] == round(a.duration / 0.02) > 0
+    assert any(kind == "push" for _, kind, _ in a.marks)
+
+
+def test_eval_one_trial_run_without_policy_is_deterministic_for_a_seed():
+    lengths = {"stand": 201, "walk": 396, "kick": 289}
+    plans = make_plans(("medium",), 1, 3, lengths)
+    assert plans == make_plans(("medium",), 1, 3, lengths)
+    a = run_tasks([TrialTask(NONE, plans[0], TINY)], workers=1)[0]
+    b = run_tasks([TrialTask(NONE, plans[0], TINY)], workers=1)[0]
+    assert a.to_dict() == b.to_dict()
+
+
+def test_eval_cli_smoke_one_trial_per_level(tmp_path, capsys):
+    cfg = parse(["eval", "--trials", "1", "--out", str(tmp_path), "--json", *TINY_ARGS])
+    assert isinstance(cfg, EvalConfig) and cfg.policy == ()
+    report = run_eval(cfg)
+    printed = json.loads(capsys.readouterr().out)
+    assert [r["level"] for r in printed["rows"]] == ["easy", "medium", "hard"]
+    assert printed["rows"][0]["policy"] == "none (PD+prior)"
+    for name in ("table.md", "report.json", "config.json", "levels.png", "errors_over_time.png"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert "***Hard***" in (tmp_path / "table.md").read_text()
+    assert len(report["trials"]) == 3
+    assert [len(t["plan"]["targets"]) for t in report["trials"]] == [1, 2, 3]
+
+
+def test_eval_cli_push_recovery_runs_both_modes(tmp_path, capsys):
+    args = ["eval", "--scenario", "push-recovery", "--trials", "1", "--policy", "none"]
+    args += ["--trial.recovery-horizon-s", "0.4", "--recovery.at", "0.1", "0.2", *TINY_ARGS]
+    report = run_eval(parse([*args, "--out", str(tmp_path)]))
+    assert [r["mode"] for r in report["rows"]] == ["scheduler", "none"]
+    assert "| recovery |" in capsys.readouterr().out
+    assert (tmp_path / "table.md").exists()
+
+
+def test_eval_policy_arguments(tmp_path):
+    assert parse(["eval", "--policy", "none", "--policy", "none"]).policy == ("none", "none")
+    labels = [s.label for s in resolve_policies(EvalConfig(policy=("none", "none")))]
+    assert labels == ["none (PD+prior)", "none (PD+prior)#2"]
+    with pytest.raises(SystemExit, match="no policy checkpoint"):
+        resolve_policies(EvalConfig(policy=(str(tmp_path / "missing.pt"),)))
