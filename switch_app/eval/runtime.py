@@ -1,4 +1,4 @@
-"""Runtime: the 50 Hz control loop that owns one MuJoCo G1, the policy and the scheduler (layer: eval).
+"""Runtime: the 50 Hz loop owning one MuJoCo G1, the policy and the scheduler (layer: eval).
 
 Each ``tick``: apply queued commands at the tick boundary -> the scheduler observes the robot
 state -> the policy maps the observation (same layout as training, from the checkpoint) to
@@ -282,5 +282,3 @@ def _plain(x):
     if isinstance(x, list | tuple):
         return [_plain(v) for v in x]
     return x
-
-

@@ -1,0 +1,76 @@
+"""Runtime in MuJoCo: a switch installs a path; a fall e-stops, damps, recovers via get_up.
+
+No trained policy here (zero residual on PD + balance prior), so the robot cannot get up by
+itself; the test asserts the scheduler's decisions, as issue 5 asks before a policy exists.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from switch_app.eval.runtime import EStop, Push, Runtime, SwitchSkill
+from switch_app.motion.builtin import builtin_library
+
+
+@pytest.fixture(scope="module")
+def runtime():
+    rt = Runtime(builtin_library())
+    yield rt
+    rt.close()
+
+
+def _run(rt, n):
+    events = []
+    for _ in range(n):
+        events += rt.tick()["events"]
+    return events
+
+
+def test_switch_push_estop_and_recovery_plan(runtime):
+    rt = runtime
+    _run(rt, 10)
+    rt.submit(SwitchSkill("kick"))
+    events = _run(rt, 2)
+    installed = [e for e in events if e["type"] == "path_installed"]
+    assert installed and installed[-1]["target"].startswith("kick")
+    assert installed[-1]["segments"][-1][0] == "kick"
+    # A 500 N push from the front knocks the PD-only robot over -> e-stop with damping.
+    rt.submit(Push((-500.0, 0.0, 0.0), 0.2))
+    events = _run(rt, 150)
+    assert any(e["type"] == "estop" for e in events)
+    assert rt.snapshot()["qpos"][2] < 0.4
+    # Stationary on the floor -> a recovery plan back to kick that goes through get_up.
+    events = _run(rt, 200)
+    rec = [e for e in events if e["type"] == "path_installed" and e["trigger"] == "recovery"]
+    assert rec, [e["type"] for e in events]
+    skills = [s[0] for s in rec[0]["segments"]]
+    assert "get_up" in skills and skills[-1] == "kick"
+
+
+def test_damping_overrides_policy_targets(runtime):
+    rt = runtime
+    rt.submit(EStop())
+    rt.tick()
+    assert rt.scheduler.damping
+    # Damping targets follow the measured joints, so the joints slow down rather than move.
+    v0 = np.abs(rt.snapshot()["qvel"][6:]).mean()
+    _run(rt, 20)
+    assert np.abs(rt.snapshot()["qvel"][6:]).mean() <= max(v0, 0.05)
+
+
+def test_commands_from_threads_apply_at_tick_boundaries(runtime):
+    rt = runtime
+    stop = threading.Event()
+    th = threading.Thread(target=rt.run, args=(stop, 20.0), daemon=True)
+    th.start()
+    for name in ("stand", "dance"):
+        threading.Thread(target=rt.submit, args=(SwitchSkill(name),)).start()
+    time.sleep(0.3)
+    stop.set()
+    th.join(timeout=5)
+    assert not th.is_alive()
+    assert rt.scheduler.snapshot()["commanded_skill"] in ("stand", "dance")
