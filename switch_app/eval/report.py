@@ -243,6 +243,8 @@ def plot_levels(rows: Sequence[LevelSummary], path: Path) -> Path:
             ax.bar(x + (i - (len(policies) - 1) / 2) * width, vals, width, label=p)
         ax.set_xticks(x, levels)
         ax.set_title(header)
+        if key == "ssr":
+            ax.set_ylim(0, 105)
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

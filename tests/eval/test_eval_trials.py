@@ -94,3 +94,16 @@ def test_eval_policy_arguments(tmp_path):
     assert labels == ["none (PD+prior)", "none (PD+prior)#2"]
     with pytest.raises(SystemExit, match="no policy checkpoint"):
         resolve_policies(EvalConfig(policy=(str(tmp_path / "missing.pt"),)))
+
+
+def test_eval_recorded_metrics_match_the_envs_own_errors(runtime):
+    from switch_app.eval import metrics
+    from switch_app.eval.trials import Recorder
+
+    runtime.start_at("walk", 0)
+    rec = Recorder()
+    for _ in range(40):
+        rec.add(runtime, runtime.tick())
+    errs = metrics.per_frame_errors(rec.trace())
+    for name in ("mpbpe", "g_mpbpe"):
+        np.testing.assert_allclose(errs[name], rec.array(name), rtol=1e-5, atol=1e-6)
