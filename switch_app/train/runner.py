@@ -300,12 +300,16 @@ class Runner:
         }
 
     def save(self, final: bool = False) -> dict[str, str]:
-        """Write ``train_state.pt``; at the end also the shipped policy and the curve."""
+        """Write ``train_state.pt`` and the shipped policy; at the end also the curve.
+
+        The shipped ``checkpoint.pt`` is refreshed at every save, so a run that is stopped
+        (a session ends) always leaves a policy to commit next to its log.
+        """
         state = self.training_state()
         files = {"train_state": str(ckpt_io.save_checkpoint(self.out_dir / TRAIN_STATE, state))}
+        policy = ckpt_io.policy_checkpoint(state)
+        files["policy"] = str(ckpt_io.save_checkpoint(self.out_dir / POLICY_FILE, policy))
         if final:
-            policy = ckpt_io.policy_checkpoint(state)
-            files["policy"] = str(ckpt_io.save_checkpoint(self.out_dir / POLICY_FILE, policy))
             if self.history:
                 files["curve"] = str(plot_training_curves(self.history, self.out_dir / CURVE_FILE))
             files["log"] = str(self.out_dir / LOG_FILE)
