@@ -34,6 +34,7 @@ from switch_app.eval.report import summarise_recovery as summarise_recovery
 from switch_app.eval.runtime import Command as Command
 from switch_app.eval.runtime import EStop as EStop
 from switch_app.eval.runtime import Push as Push
+from switch_app.eval.runtime import Release as Release
 from switch_app.eval.runtime import Reset as Reset
 from switch_app.eval.runtime import Runtime as Runtime
 from switch_app.eval.runtime import RuntimeCfg as RuntimeCfg

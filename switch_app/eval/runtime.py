@@ -23,17 +23,15 @@ from switch_app.motion.library import MotionLibrary
 from switch_app.policy.policy import Policy, PolicyError
 from switch_app.reference.frame import FrameTable
 from switch_app.scheduler import OnlineScheduler, SchedulerCfg
+from switch_app.scheduler.intents import EStop, Release, RequestSkill, SetPlanner
 from switch_app.sim.env import EnvCfg, TrackingEnv
 from switch_app.sim.observations import ObsCfg
 from switch_app.sim.prior import BalancePriorCfg
 
-
 # --- commands (plain data; UIs put them on the queue) ----------------------------------------
-@dataclass(frozen=True)
-class SwitchSkill:
-    """Ask the scheduler for another skill."""
-
-    skill: str
+# Scheduler intents (RequestSkill, EStop, Release, SetPlanner) pass through to the scheduler;
+# ``SwitchSkill`` is the UI-facing name of RequestSkill. Push and Reset act on the simulation.
+SwitchSkill = RequestSkill
 
 
 @dataclass(frozen=True)
@@ -45,23 +43,11 @@ class Push:
 
 
 @dataclass(frozen=True)
-class EStop:
-    """Enter e-stop: damping, then recovery to the commanded skill."""
-
-
-@dataclass(frozen=True)
 class Reset:
     """Put the robot back on the initial skill's first frame."""
 
 
-@dataclass(frozen=True)
-class SetPlanner:
-    """Choose the planner: ``graph`` or ``nn``."""
-
-    name: str
-
-
-Command = SwitchSkill | Push | EStop | Reset | SetPlanner
+Command = RequestSkill | EStop | Release | SetPlanner | Push | Reset
 
 
 @dataclass(frozen=True)
@@ -159,7 +145,14 @@ class Runtime:
 
     # --- commands ------------------------------------------------------------------------
     def submit(self, command: Command) -> None:
-        """Queue a command; it is applied at the next tick boundary (thread-safe)."""
+        """Queue a command; it is applied at the next tick boundary (thread-safe).
+
+        A bad skill or planner name raises here, in the caller's thread, never in the loop.
+        """
+        if isinstance(command, RequestSkill) and command.skill not in self.library.skill_names:
+            raise ValueError(f"unknown skill '{command.skill}' (have {self.library.skill_names})")
+        if isinstance(command, SetPlanner) and command.name not in ("graph", "nn"):
+            raise ValueError(f"unknown planner '{command.name}' (expected 'graph' or 'nn')")
         self._commands.put(command)
 
     def _apply_commands(self) -> list[str]:
@@ -170,15 +163,11 @@ class Runtime:
             except queue.Empty:
                 return applied
             applied.append(type(c).__name__)
-            if isinstance(c, SwitchSkill):
-                self.scheduler.command(c.skill)
+            if isinstance(c, RequestSkill | EStop | Release | SetPlanner):
+                self.scheduler.push(c)
             elif isinstance(c, Push):
                 self._push_force = np.asarray(c.force, dtype=np.float64)
                 self._push_left = max(1, int(round(c.duration / self.env.cfg.dt)))
-            elif isinstance(c, EStop):
-                self.scheduler.estop()
-            elif isinstance(c, SetPlanner):
-                self.scheduler.set_planner(c.name)
             elif isinstance(c, Reset):
                 self._obs = self.env.reset_all()
                 self._push_left = 0
