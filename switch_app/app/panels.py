@@ -218,12 +218,14 @@ def build_plot_panel(server, session: Session, every: int = 3) -> Panel:
             ),
             title="tracking errors",
             aspect=2.0,
+            scales={"x": {"time": False}},
         )
         sim = server.gui.add_uplot(
             plot_series(session.history(), sim_cols),
             _series(("sim", "#9467bd"), ("A (attach)", "#2ca02c"), ("B (e-stop)", "#d62728")),
             title="similarity vs A, B",
             aspect=2.0,
+            scales={"x": {"time": False}},
         )
     count = {"n": 0}
 

@@ -84,14 +84,17 @@ class App:
 
     def _build_panels(self) -> dict[str, Panel]:
         s, server = self.session, self.server
-        return {
-            "status": build_status_panel(server, s, self.stats),
-            "skills": build_skill_panel(server, s),
-            "push": build_push_panel(server, s, self.cfg.push_magnitude),
-            "control": build_control_panel(server, s),
-            "plots": build_plot_panel(server, s),
-            "view": build_view_panel(server, self.scene, self.graph_view),
-        }
+        panels = {"status": build_status_panel(server, s, self.stats)}
+        tabs = server.gui.add_tab_group()
+        with tabs.add_tab("Drive"):
+            panels["skills"] = build_skill_panel(server, s)
+            panels["push"] = build_push_panel(server, s, self.cfg.push_magnitude)
+            panels["control"] = build_control_panel(server, s)
+        with tabs.add_tab("Plots"):
+            panels["plots"] = build_plot_panel(server, s)
+        with tabs.add_tab("View"):
+            panels["view"] = build_view_panel(server, self.scene, self.graph_view)
+        return panels
 
     @property
     def port(self) -> int:

@@ -127,6 +127,21 @@ def test_planner_estop_reset_controls(live):
     assert "Reset" in live.applied
 
 
+def test_view_controls_ghost_and_all_edges(live):
+    view, graph = live.app.panels["view"].handles, live.app.graph_view
+    assert graph.edges_drawn == min(graph.cfg.max_edges, live.runtime.graph.num_transitions)
+    view["all_edges"].value = True
+    assert graph.edges_drawn == live.runtime.graph.num_transitions  # planning never subsamples
+    view["all_edges"].value = False
+    view["ghost"].value = "hidden"
+    live.app.render_once()
+    assert live.app.scene.ghost_mode == "hidden"
+    assert not any(h.visible for _, h in live.app.scene.ghost)
+    view["ghost"].value = "beside"
+    live.app.render_once()
+    assert all(h.visible for _, h in live.app.scene.ghost)
+
+
 def test_concurrent_callbacks_only_enqueue(live):
     """Many tabs pressing at once: every press becomes one queued command, nothing ticks."""
     button = live.app.panels["skills"].handles["stand"]
@@ -151,8 +166,8 @@ def test_concurrent_callbacks_only_enqueue(live):
 )
 def test_browser_renders_robot_and_clicks_reach_runtime(live):
     from PIL import Image
-    from playwright.sync_api import sync_playwright
 
+    sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
     live.session.submit(Reset())
     live.session.pause(False)
     profile = tempfile.mkdtemp(prefix="switch-chromium-")
