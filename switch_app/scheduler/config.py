@@ -77,6 +77,12 @@ class SchedulerCfg:
     """After a buffer chain (or an entry gap) of distance d, the thresholds A and B are raised
     by d, decaying linearly to 0 over this many steps (0.5 s at 50 fps): the tracker needs
     time to close a planned gap."""
+    sim_joint_vel_weight: float = 0.1
+    """Weight of the joint-velocity term in the *tracking* sim (drift replan, divergence
+    e-stop); entry selection keeps the graph's d. Measured 3 ticks after starting exactly on
+    the reference: an early policy's d was 15-23 on stand/walk/kick, almost all joint velocity
+    (pose terms 0.7-1.0), so plain d e-stopped a robot that tracked well; lying vs standing
+    stays >= 15 (velocity 0), so a fall still trips B."""
     track_check_every: int = 1
     """Compute sim (robot FK + distance) every this many ticks; triggers always compute it."""
     stationary_ang_vel: float = 0.3

@@ -81,6 +81,8 @@ class OnlineScheduler:
         check_compatible(graph, table, featurizer)
         graph.skill_index(cfg.initial_skill)
         self.graph, self.table, self.featurizer, self.cfg = graph, table, featurizer, cfg
+        n = len(table.joint_pos[0])
+        self._vel = slice(n, 2 * n)  # joint-velocity block of the features (q, qdot, p)
         self.planning = EntryPlanner(graph, table, cfg)
         self._planner = checked_planner(cfg.planner)
         self._events: deque[dict] = deque(maxlen=cfg.max_events)
@@ -211,7 +213,9 @@ class OnlineScheduler:
     def _measure(self) -> np.ndarray:
         """Return the robot's features and update sim against the current target."""
         x = self.featurizer(*self._last)
-        self._sim = float(np.abs(self.graph.features[self.player.frame] - x).sum())
+        diff = np.abs(self.graph.features[self.player.frame] - x)
+        diff[self._vel] *= self.cfg.sim_joint_vel_weight
+        self._sim = float(diff.sum())
         return x
 
     def _replan(self, trigger: str, x: np.ndarray) -> bool:

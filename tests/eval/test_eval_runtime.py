@@ -44,7 +44,7 @@ def test_switch_push_estop_and_recovery_plan(runtime):
     assert any(e["type"] == "estop" for e in events)
     assert rt.snapshot()["qpos"][2] < 0.4
     # Stationary on the floor -> a recovery plan back to kick that goes through get_up.
-    events = _run(rt, 200)
+    events += _run(rt, 200)
     rec = [e for e in events if e["type"] == "path_installed" and e["trigger"] == "recovery"]
     assert rec, [e["type"] for e in events]
     skills = [s[0] for s in rec[0]["segments"]]

@@ -139,8 +139,8 @@ def test_error_between_a_and_b_replans_with_cooldown():
     s = make_scheduler(initial_skill="walk")
     c = Clock(s)
     c.tick()
-    for _ in range(50):  # 1 s with joint-velocity error 0.35 rad/s: sim ~ 8, A < sim < B
-        c.tick(noisy(state_of(s.current()), rng, q=0.0, qd=0.35))
+    for _ in range(50):  # 1 s with joint-position error 0.25 rad: sim ~ 7.5, A < sim < B
+        c.tick(noisy(state_of(s.current()), rng, q=0.25, qd=0.0))
     drift = [e for e in c.of("replan") if e["trigger"] == "drift"]
     assert 1 <= len(drift) <= 2 and not c.of("estop")
     assert all(
