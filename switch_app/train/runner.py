@@ -18,6 +18,7 @@ import csv
 import io
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import replace
@@ -337,7 +338,7 @@ class Runner:
         torch.set_rng_state(ckpt["rng"]["torch"])
         ckpt_io.set_numpy_rng_state(self.env.env.rng, ckpt["rng"]["env"])
         ckpt_io.set_numpy_rng_state(self.player.rng, ckpt["rng"]["player"])
-        self.history = read_log(self.out_dir / LOG_FILE)
+        self.history = truncate_log(self.out_dir / LOG_FILE, self.iteration)
         self.curriculum = self._apply_curriculum(self.env)
         self.env.reset()
 
@@ -420,6 +421,27 @@ def read_log(path: Path) -> list[dict]:
             {k: float(v) if v not in ("", None) else math.nan for k, v in r.items()}
             for r in csv.DictReader(f)
         ]
+
+
+def truncate_log(path: Path, iteration: int) -> list[dict]:
+    """Drop log rows past ``iteration`` (training after the checkpoint that was lost); atomic.
+
+    Pins a bug: resuming appended the new rows after the stale ones, so the log held every
+    iteration between the checkpoint and the stop twice.
+    """
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        fields, rows = reader.fieldnames or [], list(reader)
+    keep = [r for r in rows if float(r["iteration"]) <= iteration]
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        w.writerows(keep)
+    os.replace(tmp, path)
+    return read_log(path)
 
 
 def plot_training_curves(rows: list[dict], path: Path) -> Path:

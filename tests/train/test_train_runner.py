@@ -140,3 +140,14 @@ def test_onnx_export_matches_the_actor(trained, tmp_path):
         z = actor(TensorDict({"actor": torch.from_numpy(x)}, batch_size=[3])).numpy()
     np.testing.assert_allclose(y, z, atol=1e-4)
     assert (tmp_path / "metadata.json").exists()
+
+
+def test_truncate_log_drops_rows_past_the_checkpoint(tmp_path):
+    """Pins the resume bug: rows after the checkpoint were kept and then written again."""
+    from switch_app.train.runner import truncate_log
+
+    log = tmp_path / "train_log.csv"
+    log.write_text("iteration,env_steps\n1,10\n2,20\n3,30\n4,40\n")
+    rows = truncate_log(log, 2)
+    assert [r["iteration"] for r in rows] == [1.0, 2.0]
+    assert log.read_text() == "iteration,env_steps\n1,10\n2,20\n"
