@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import signal
 import sys
 import time
 import warnings
@@ -142,6 +143,8 @@ def run_train(cmd: TrainCommandConfig) -> dict:
     start = time.monotonic()
     edges, graph_hash = load_edges(cmd, library)
     runner = Runner(cfg, library, edges, cmd.out, graph_hash=graph_hash)
+    # SIGTERM (kill, a job scheduler) saves the checkpoints like Ctrl-C does.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         if cmd.resume:
             runner.load(state)

@@ -180,6 +180,23 @@ class Runner:
             dynamic_ncols=True,
         )
         last_save = time.monotonic()
+        try:
+            self._loop(obs, num_iterations, batch, bar, last_save)
+        except KeyboardInterrupt:  # SIGINT, or SIGTERM via the CLI: save what we have
+            print("\nswitch train: interrupted; saving the checkpoints", file=sys.stderr)
+        bar.close()
+        files = self.save(final=True)
+        last = self.history[-1] if self.history else {}
+        return {
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "last": last,
+            "files": files,
+        }
+
+    def _loop(self, obs, num_iterations: int, batch: int, bar, last_save: float) -> None:
+        """Run PPO iterations until the budget; checkpoint every ``checkpoint_every_s``."""
+        cfg, alg, env = self.cfg, self.alg, self.env
         while self.iteration < num_iterations:
             self.curriculum = self._apply_curriculum(env)
             start = time.perf_counter()
@@ -200,15 +217,6 @@ class Runner:
             if time.monotonic() - last_save > cfg.checkpoint_every_s:
                 self.save()
                 last_save = time.monotonic()
-        bar.close()
-        files = self.save(final=True)
-        last = self.history[-1] if self.history else {}
-        return {
-            "iteration": self.iteration,
-            "env_steps": self.env_steps,
-            "last": last,
-            "files": files,
-        }
 
     def _collect(self, obs):
         """Roll out ``num_steps_per_env`` steps, then compute the GAE returns (rsl_rl)."""

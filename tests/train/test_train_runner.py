@@ -151,3 +151,21 @@ def test_truncate_log_drops_rows_past_the_checkpoint(tmp_path):
     rows = truncate_log(log, 2)
     assert [r["iteration"] for r in rows] == [1.0, 2.0]
     assert log.read_text() == "iteration,env_steps\n1,10\n2,20\n"
+
+
+def test_interrupt_saves_both_checkpoints(tmp_path):
+    """Ctrl-C (or SIGTERM via the CLI) mid-run still leaves train_state.pt and checkpoint.pt."""
+    runner = Runner(tiny_cfg(iterations=5), tiny_library(), TINY_EDGES, tmp_path)
+    real, calls = runner._collect, []
+
+    def collect(obs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(obs)
+
+    runner._collect = collect
+    result = runner.learn()
+    runner.close()
+    assert result["iteration"] == 1
+    assert (tmp_path / "train_state.pt").exists() and (tmp_path / "checkpoint.pt").exists()
