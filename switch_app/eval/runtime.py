@@ -20,7 +20,7 @@ import numpy as np
 
 from switch_app.graph import StateFeaturizer, load_or_build
 from switch_app.motion.library import MotionLibrary
-from switch_app.policy.policy import Policy, PolicyError
+from switch_app.policy.policy import Policy, PolicyError, onnx_metadata
 from switch_app.reference.frame import FrameTable
 from switch_app.scheduler import OnlineScheduler, SchedulerCfg
 from switch_app.scheduler.intents import EStop, Release, RequestSkill, SetPlanner
@@ -121,10 +121,7 @@ class Runtime:
         policy = Policy.load(path)
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
         if cfg.use_onnx:
-            onnx = Path(path).with_name("policy.onnx")
-            if not onnx.exists():
-                onnx = policy.export_onnx(onnx)
-            policy.use_onnx(onnx)
+            policy.use_onnx(_fresh_onnx(policy, Path(path).with_name("policy.onnx")))
         return cls(library, policy, cfg, ckpt.get("config"))
 
     def _check_policy(self) -> None:
@@ -257,6 +254,23 @@ class Runtime:
     def close(self) -> None:
         """Release the physics thread pool."""
         self.env.close()
+
+
+def _fresh_onnx(policy: Policy, onnx: Path) -> Path:
+    """Return an ONNX export of ``policy``; re-export when the file is missing or stale.
+
+    Stale = its metadata names another iteration or step count than the checkpoint (a
+    training run refreshed checkpoint.pt after the export).
+    """
+    if onnx.exists():
+        try:
+            meta = onnx_metadata(onnx)
+        except Exception:  # noqa: BLE001 - unreadable file: export anew
+            meta = {}
+        keys = ("iteration", "env_steps")
+        if all(meta.get(k) == policy.metadata.get(k) for k in keys):
+            return onnx
+    return policy.export_onnx(onnx)
 
 
 def _fk_model():

@@ -74,3 +74,37 @@ def test_commands_from_threads_apply_at_tick_boundaries(runtime):
     th.join(timeout=5)
     assert not th.is_alive()
     assert rt.scheduler.snapshot()["commanded_skill"] in ("stand", "dance")
+
+
+def test_stale_onnx_export_is_refreshed(tmp_path):
+    """Pins a bug: --onnx ran a policy.onnx exported from an older checkpoint.pt."""
+    import torch
+
+    from switch_app.eval.runtime import _fresh_onnx
+    from switch_app.policy.policy import Policy, onnx_metadata
+
+    def save(iteration):
+        torch.manual_seed(iteration)
+        state = {
+            "mlp.0.weight": torch.randn(8, 6),
+            "mlp.0.bias": torch.randn(8),
+            "mlp.2.weight": torch.randn(29, 8),
+            "mlp.2.bias": torch.randn(29),
+        }
+        ckpt = {"actor": state, "metadata": {}, "iteration": iteration, "env_steps": 10}
+        torch.save(ckpt, tmp_path / "checkpoint.pt")
+        return Policy.load(tmp_path / "checkpoint.pt")
+
+    onnx = tmp_path / "policy.onnx"
+    _fresh_onnx(save(1), onnx)
+    mtime = onnx.stat().st_mtime_ns
+    _fresh_onnx(Policy.load(tmp_path / "checkpoint.pt"), onnx)
+    assert onnx.stat().st_mtime_ns == mtime  # up to date: not exported again
+    newer = save(2)
+    _fresh_onnx(newer, onnx)
+    assert onnx_metadata(onnx)["iteration"] == 2
+    newer.use_onnx(onnx)
+    x = np.zeros((1, 6), np.float32)
+    np.testing.assert_allclose(
+        newer.act(x), newer.actor(torch.from_numpy(x)).detach().numpy(), atol=1e-5
+    )
