@@ -137,6 +137,12 @@ class Runner:
                 "mode": env.cfg.action_mode,
                 "dt": env.cfg.dt,
             },
+            "pd": {  # deployment needs the gains the policy was trained with (BeyondMimic)
+                "kp": env.robot_cfg.kp.tolist(),
+                "kd": env.robot_cfg.kd.tolist(),
+                "effort_limit": env.robot_cfg.effort_limit.tolist(),
+                "balance_prior": to_primitive(env.cfg.balance_prior),
+            },
             "robot_hash": ckpt_io.robot_cfg_hash(env.robot_cfg),
             "library_hash": library.content_hash(),
             "graph_hash": graph_hash,
