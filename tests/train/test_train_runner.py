@@ -144,7 +144,7 @@ def test_onnx_export_matches_the_actor(trained, tmp_path):
 
 def test_truncate_log_drops_rows_past_the_checkpoint(tmp_path):
     """Pins the resume bug: rows after the checkpoint were kept and then written again."""
-    from switch_app.train.runner import truncate_log
+    from switch_app.train.logs import truncate_log
 
     log = tmp_path / "train_log.csv"
     log.write_text("iteration,env_steps\n1,10\n2,20\n3,30\n4,40\n")
