@@ -21,6 +21,7 @@ from typing import Protocol
 import numpy as np
 
 from switch_app.eval.runtime import Command, Push
+from switch_app.reference.frame import yaw_of
 
 HISTORY_FIELDS = ("t", "mpbpe", "g_mpbpe", "mpjpe", "sim", "A", "B")
 """Columns of ``Session.history()``."""
@@ -57,8 +58,7 @@ class SessionCfg:
 
 def heading_yaw(quat_wxyz: np.ndarray) -> float:
     """Return the yaw (rad) of a wxyz quaternion: the heading of the robot's x axis."""
-    w, x, y, z = (float(v) for v in quat_wxyz)
-    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+    return float(yaw_of(np.asarray(quat_wxyz, dtype=np.float64)))
 
 
 def push_force(direction: str, magnitude: float, yaw: float) -> tuple[float, float, float]:

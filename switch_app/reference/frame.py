@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from switch_app.graph.features import yaw_from_quat_wxyz
 from switch_app.motion.library import MotionLibrary
 from switch_app.robot.g1 import RobotCfg, robot_cfg
 
@@ -154,9 +155,8 @@ def centre_of_mass(qpos: np.ndarray) -> np.ndarray:
 
 
 def yaw_of(q: np.ndarray) -> np.ndarray:
-    """Heading angle (...,) of wxyz quaternions (...,4): the yaw of the rotated x axis."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    """Heading angle (...,) of wxyz quaternions (..., 4): the yaw of the rotated x axis."""
+    return yaw_from_quat_wxyz(q)  # one formula for graph features, references and the app
 
 
 def yaw_quat(yaw: np.ndarray) -> np.ndarray:
