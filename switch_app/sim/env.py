@@ -17,6 +17,7 @@ from mujoco import rollout
 from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_rotate
 from switch_app.reference.source import ReferenceSource
 from switch_app.robot import g1
+from switch_app.robot.symmetry import mirror_for
 from switch_app.sim import observations as obs_terms
 from switch_app.sim import prior as prior_terms
 from switch_app.sim.model import build_env_model
@@ -89,9 +90,10 @@ class TrackingEnv:
         self._init_limits()
         self._groups = self._keypoint_groups()
         c = self.robot_cfg
-        self._prior_idx = prior_terms.prior_index(
-            c.joint_names, (*c.tracked_bodies, c.head_site["name"]), c.feet
-        )
+        keypoints = (*c.tracked_bodies, c.head_site["name"])
+        self._prior_idx = prior_terms.prior_index(c.joint_names, keypoints, c.feet)
+        self.mirror = mirror_for(c.joint_names, keypoints)
+        """Left-right mirror of joints and keypoints (symmetry augmentation)."""
         self.penalty_scale = 1.0
         self.termination_threshold = cfg.termination.body_pos_threshold
         self.xfrc = np.zeros((self.num_envs, self.model.nbody, 6))

@@ -23,6 +23,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from switch_app.sim.env import TrackingEnv
+from switch_app.sim.symmetry import env_mirrors
 
 
 class TrackingVecEnv(VecEnv):
@@ -36,6 +37,16 @@ class TrackingVecEnv(VecEnv):
         self.curriculum: dict[str, float] = {}
         """Curriculum values the runner set, echoed into ``extras["log"]``."""
         self._obs = self._to_tensordict(*self.env.observations())  # TrackingEnv starts reset
+        actor_m, critic_m = env_mirrors(env)
+        self.mirror = {
+            "actor": (torch.as_tensor(actor_m.perm), torch.as_tensor(actor_m.sign).float()),
+            "critic": (torch.as_tensor(critic_m.perm), torch.as_tensor(critic_m.sign).float()),
+            "action": (
+                torch.as_tensor(env.mirror.joint_perm),
+                torch.as_tensor(env.mirror.joint_sign).float(),
+            ),
+        }
+        """(perm, sign) that mirror each observation group and the actions (symmetry)."""
 
     def _to_tensordict(self, actor: np.ndarray, critic: np.ndarray) -> TensorDict:
         return TensorDict(
@@ -99,3 +110,25 @@ class TrackingVecEnv(VecEnv):
     def close(self) -> None:
         """Release the env's rollout threads."""
         self.env.close()
+
+
+def mirror_augment(
+    env: TrackingVecEnv, obs: TensorDict | None = None, actions: torch.Tensor | None = None
+) -> tuple[TensorDict | None, torch.Tensor | None]:
+    """rsl_rl ``Symmetry`` data-augmentation function: return [originals; left-right mirrors].
+
+    Mirroring is a permutation and a sign per group (``switch_app.sim.symmetry``); kept in
+    torch so that it runs on the update's mini-batches where they are.
+    """
+
+    def flip(x: torch.Tensor, key: str) -> torch.Tensor:
+        perm, sign = env.mirror[key]
+        return x[..., perm.to(x.device)] * sign.to(x.device, x.dtype)
+
+    out_obs = out_act = None
+    if obs is not None:
+        mirrored = TensorDict({k: flip(obs[k], k) for k in obs.keys()}, batch_size=obs.batch_size)
+        out_obs = torch.cat([obs, mirrored], dim=0)
+    if actions is not None:
+        out_act = torch.cat([actions, flip(actions, "action")], dim=0)
+    return out_obs, out_act
