@@ -69,6 +69,9 @@ class TrainCommandConfig:
     """Env-step budget (None: train.total_steps)."""
     num_envs: int | None = None
     """Parallel envs (None: train.env.num_envs)."""
+    stop_at: int | None = None
+    """Pause after this many env steps in all (the curricula still span --steps; continue
+    later with --resume). For equal-budget probes and slices of a long run."""
     resume: bool = False
     """Continue the run in --out from its train_state.pt (same iteration, optimiser, RNG)."""
     overwrite: bool = False
@@ -148,7 +151,7 @@ def run_train(cmd: TrainCommandConfig) -> dict:
     try:
         if cmd.resume:
             runner.load(state)
-        result = runner.learn()
+        result = runner.learn(cmd.stop_at)
     except CheckpointError as e:
         raise SystemExit(f"switch train: error: {e}") from None
     finally:

@@ -34,17 +34,19 @@ class PpoCfg:
     """Critic MLP hidden layer sizes."""
     activation: str = "elu"
     """Hidden activation (rsl_rl name)."""
-    init_std: float = 0.5
+    init_std: float = 0.25
     """Initial action std; 1.0 lets the action-rate penalty dominate and the policy learns to end
-    episodes early."""
-    obs_normalization: bool = True
-    """Empirical (running mean/std) observation normaliser in front of both networks."""
+    episodes early, and 0.5 costs ~-7/step in action rate at full penalty scale."""
+    obs_normalization: bool = False
+    """Empirical (running mean/std) observation normaliser in front of both networks. Off by
+    default: 52 of the 360 actor features are nearly constant (e.g. wrist reference joints) and
+    (x - mean) / (std + 0.01) turns their rare changes into inputs of 10-30 (TRAINING.md)."""
     normalizer_samples: int | None = 500_000
     """Freeze the normaliser after this many samples (None: never). Measured: a normaliser that
     keeps drifting shifts the old policy's log-probs enough that the KL-adaptive learning rate
     sits at its floor (KL ~0.05 before any gradient step) and clip fractions reach 0.75."""
-    num_steps_per_env: int = 24
-    """Policy steps per env per rollout (24 x 0.02 s = 0.48 s)."""
+    num_steps_per_env: int = 32
+    """Policy steps per env per rollout (32 x 0.02 s = 0.64 s; with 128 envs, 4096 samples)."""
     num_learning_epochs: int = 3
     """Passes over each rollout."""
     num_mini_batches: int = 4
@@ -57,8 +59,8 @@ class PpoCfg:
     """GAE lambda per policy step at ``REFERENCE_DT``."""
     value_loss_coef: float = 1.0
     """Weight of the value loss."""
-    entropy_coef: float = 0.005
-    """Weight of the entropy bonus."""
+    entropy_coef: float = 0.001
+    """Weight of the entropy bonus (0.005 let the action std grow and the policy shake)."""
     learning_rate: float = 1e-3
     """Adam learning rate (initial value under the adaptive schedule)."""
     schedule: str = "adaptive"
@@ -69,6 +71,12 @@ class PpoCfg:
     settles near 1e-4 (fixed 1e-3 gave KL 0.3, clip fraction 0.87)."""
     max_grad_norm: float = 1.0
     """Gradient-norm clip."""
+    symmetry_augmentation: bool = False
+    """Append the left-right mirror of every mini-batch sample (rsl_rl ``Symmetry``, Mittal et
+    al. 2024): twice the samples per update for the G1's mirror symmetry, at twice the update
+    cost."""
+    mirror_loss_coef: float = 0.0
+    """Weight of rsl_rl's mirror loss (the policy disagreeing with its own mirror image); 0: off."""
 
 
 @dataclass(frozen=True)
@@ -88,7 +96,7 @@ class AblationCfg:
 class TrainConfig:
     """One training run: env, PPO, curricula, sampling, budget and bookkeeping."""
 
-    env: EnvCfg = field(default_factory=lambda: EnvCfg(num_envs=64))
+    env: EnvCfg = field(default_factory=lambda: EnvCfg(num_envs=128))
     """Tracking env (its ``num_envs`` is the PPO batch width)."""
     ppo: PpoCfg = field(default_factory=PpoCfg)
     """PPO and networks."""

@@ -39,7 +39,7 @@ from switch_app.train.config import PpoCfg, TrainConfig, to_primitive
 from switch_app.train.curriculum import curriculum_values
 from switch_app.train.logs import plot_training_curves, truncate_log
 from switch_app.train.sampling import AdaptiveTrajectorySampler
-from switch_app.train.vecenv import TrackingVecEnv
+from switch_app.train.vecenv import TrackingVecEnv, mirror_augment
 
 TRAIN_STATE, POLICY_FILE, LOG_FILE, CURVE_FILE = (
     "train_state.pt",
@@ -69,7 +69,7 @@ def rsl_rl_cfg(ppo: PpoCfg) -> dict:
             "schedule": ppo.schedule,
             "desired_kl": ppo.desired_kl,
             "rnd_cfg": None,
-            "symmetry_cfg": None,
+            "symmetry_cfg": _symmetry_cfg(ppo),
         },
         "actor": {
             "class_name": MLPModel,
@@ -81,6 +81,17 @@ def rsl_rl_cfg(ppo: PpoCfg) -> dict:
         "obs_groups": {"actor": ["actor"], "critic": ["critic"]},
         "num_steps_per_env": ppo.num_steps_per_env,
         "multi_gpu": None,
+    }
+
+
+def _symmetry_cfg(ppo: PpoCfg) -> dict | None:
+    if not (ppo.symmetry_augmentation or ppo.mirror_loss_coef > 0):
+        return None
+    return {
+        "data_augmentation_func": mirror_augment,
+        "use_data_augmentation": ppo.symmetry_augmentation,
+        "use_mirror_loss": ppo.mirror_loss_coef > 0,
+        "mirror_loss_coeff": ppo.mirror_loss_coef,
     }
 
 
@@ -169,11 +180,18 @@ class Runner:
         return values
 
     # --- the loop --------------------------------------------------------------------------------
-    def learn(self) -> dict:
-        """Train until ``total_steps``; return a summary (last row, files written)."""
+    def learn(self, stop_at: int | None = None) -> dict:
+        """Train until ``total_steps``; return a summary (last row, files written).
+
+        ``stop_at`` ends this call after that many env steps in all (for equal-budget probes
+        and slices of a long run); the curricula still span ``total_steps``, so a run stopped
+        there and resumed is the same run.
+        """
         cfg, alg, env = self.cfg, self.alg, self.env
         batch = env.num_envs * cfg.ppo.num_steps_per_env
         num_iterations = math.ceil(cfg.total_steps / batch)
+        if stop_at is not None:
+            num_iterations = min(num_iterations, math.ceil(stop_at / batch))
         self._write_config()
         obs = env.get_observations()
         alg.train_mode()

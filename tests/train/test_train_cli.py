@@ -38,7 +38,7 @@ def test_presets_set_only_the_ablation():
 def test_control_rate_rescales_in_one_place():
     cfg = with_control_rate(PRESETS["switch"](), decimation=4)  # dt 0.04 = 2 x 0.02
     assert cfg.env.dt == pytest.approx(0.04)
-    assert cfg.ppo.gamma == pytest.approx(0.99**2) and cfg.ppo.num_steps_per_env == 12
+    assert cfg.ppo.gamma == pytest.approx(0.99**2) and cfg.ppo.num_steps_per_env == 16
     assert cfg.env.reward.terms["action_rate"].weight == pytest.approx(-0.5 / 4)
 
 

@@ -169,3 +169,44 @@ def test_interrupt_saves_both_checkpoints(tmp_path):
     runner.close()
     assert result["iteration"] == 1
     assert (tmp_path / "train_state.pt").exists() and (tmp_path / "checkpoint.pt").exists()
+
+
+def test_symmetry_augmentation_trains_on_mirrored_batches(library, tmp_path):
+    """With symmetry on, rsl_rl's update sees [batch; mirror] and logs the mirror loss."""
+    from dataclasses import replace
+
+    from switch_app.train.vecenv import mirror_augment
+
+    cfg = tiny_cfg(iterations=2)
+    cfg = replace(cfg, ppo=replace(cfg.ppo, symmetry_augmentation=True, mirror_loss_coef=0.1))
+    runner = Runner(cfg, library, TINY_EDGES, tmp_path)
+    obs = runner.env.get_observations()
+    act = torch.randn(NUM_ENVS, 29)
+    aug_obs, aug_act = mirror_augment(runner.env, obs, act)
+    assert aug_obs.batch_size[0] == 2 * NUM_ENVS and aug_act.shape == (2 * NUM_ENVS, 29)
+    torch.testing.assert_close(aug_obs[:NUM_ENVS]["actor"], obs["actor"])
+    twice, twice_act = mirror_augment(runner.env, aug_obs[NUM_ENVS:], aug_act[NUM_ENVS:])
+    torch.testing.assert_close(twice[NUM_ENVS:]["critic"], obs["critic"])
+    torch.testing.assert_close(twice_act[NUM_ENVS:], act)
+    before = params(runner)
+    runner.learn()
+    assert any(not torch.equal(before[k], v) for k, v in params(runner).items())
+    rows = list(csv.DictReader(open(tmp_path / LOG_FILE)))
+    assert float(rows[-1]["loss/symmetry"]) >= 0.0
+    runner.close()
+
+
+def test_stop_at_pauses_and_resume_finishes_the_same_schedule(library, tmp_path):
+    """learn(stop_at) ends early with the curricula of the full budget; --resume finishes it."""
+    batch = NUM_ENVS * 8
+    first = Runner(tiny_cfg(iterations=3), library, TINY_EDGES, tmp_path)
+    first.learn(stop_at=batch)
+    assert (first.iteration, first.env_steps) == (1, batch)
+    assert first.progress == pytest.approx(1 / 3)
+    first.close()
+    second = Runner(tiny_cfg(iterations=3), library, TINY_EDGES, tmp_path)
+    second.load(tmp_path / TRAIN_STATE)
+    second.learn()
+    assert (second.iteration, second.env_steps) == (3, 3 * batch)
+    assert len(list(csv.DictReader(open(tmp_path / LOG_FILE)))) == 3
+    second.close()

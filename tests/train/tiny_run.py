@@ -32,6 +32,7 @@ def tiny_cfg(iterations: int = 2, preset: str = "switch", **env) -> TrainConfig:
             cfg.ppo,
             num_steps_per_env=NUM_STEPS,
             num_mini_batches=2,
+            obs_normalization=True,  # off by default; the tests keep its code path covered
             actor_hidden_dims=(32, 32),
             critic_hidden_dims=(32, 32),
         ),
