@@ -24,7 +24,18 @@ from switch_app.motion.builtin import builtin_library
 from switch_app.motion.library import MotionLibrary
 
 
-def train(lib: MotionLibrary, steps: int, out: Path, resume: bool) -> Path:
+def train(
+    lib: MotionLibrary,
+    steps: int,
+    out: Path,
+    resume: bool,
+    nthread: int,
+    symmetry: bool,
+    stop_at: int | None = None,
+) -> Path:
+    """Train the ``switch`` preset with `switch train`'s defaults (the default policy's recipe)."""
+    import signal
+
     from switch_app.graph import load_or_build
     from switch_app.train import PRESETS, Runner, edges_from_graph
 
@@ -33,13 +44,17 @@ def train(lib: MotionLibrary, steps: int, out: Path, resume: bool) -> Path:
     cfg = replace(
         cfg,
         total_steps=steps,
-        env=replace(cfg.env, num_envs=128),
-        ppo=replace(cfg.ppo, num_steps_per_env=32, init_std=0.3),
+        env=replace(cfg.env, nthread=nthread),
+        ppo=replace(cfg.ppo, symmetry_augmentation=symmetry),
     )
     runner = Runner(cfg, lib, edges_from_graph(graph), out, graph.key)
     if resume and (out / "train_state.pt").exists():
         runner.load(out / "train_state.pt")
-    runner.learn()
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # kill saves, as Ctrl-C does
+    try:
+        runner.learn(stop_at)
+    finally:
+        runner.close()
     return out / "checkpoint.pt"
 
 
@@ -68,13 +83,22 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/learning_check"))
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--nthread", type=int, default=1, help="rollout threads")
+    ap.add_argument("--symmetry", action="store_true", help="left-right symmetry augmentation")
+    ap.add_argument(
+        "--stop-at", type=int, help="pause after this many env steps (resume later: --resume)"
+    )
     ap.add_argument("--eval-only", action="store_true", help="skip training, evaluate --out")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     full = builtin_library()
     lib = MotionLibrary("stand_walk", (full["stand"], full["walk"]))
     t0 = time.time()
-    ckpt = a.out / "checkpoint.pt" if a.eval_only else train(lib, a.steps, a.out, a.resume)
+    ckpt = (
+        a.out / "checkpoint.pt"
+        if a.eval_only
+        else train(lib, a.steps, a.out, a.resume, a.nthread, a.symmetry, a.stop_at)
+    )
     train_min = (time.time() - t0) / 60
     res = {"steps": a.steps, "train_minutes": train_min, **evaluate(ckpt, lib, a.trials)}
     if a.json:
