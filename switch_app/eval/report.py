@@ -33,6 +33,7 @@ EXTRA_COLUMNS = (
     ("switch_rate", "switches ok (%)"),
     ("time_to_reach", "t_reach (s)"),
     ("falls", "falls"),
+    ("falls_per_min", "falls/min"),
     ("estops", "e-stops"),
     ("recoveries", "recoveries"),
 )
@@ -60,6 +61,9 @@ class LevelSummary:
     mpbve: float
     mpbae: float
     falls: int
+    falls_per_min: float
+    """Falls per minute of simulated time (meaningful with ``--trial.no-stop-on-failure``,
+    where a trial goes on through e-stop and recovery instead of ending at its failure)."""
     estops: int
     recoveries: int
     frames: int
@@ -85,6 +89,9 @@ def summarise_level(policy: str, level: str, results: Sequence[TrialResult]) -> 
         nr=means["nr"],
         **{k: means[k] for k in METRIC_NAMES},
         falls=sum(r.falls for r in results),
+        falls_per_min=60.0
+        * sum(r.falls for r in results)
+        / max(sum(r.duration for r in results), 1e-9),
         estops=sum(r.estops for r in results),
         recoveries=sum(r.recoveries for r in results),
         frames=sum(r.sums["nr"][1] for r in results),
@@ -105,7 +112,11 @@ def _fmt(v: float, key: str) -> str:
         return "–"
     if key in ("falls", "estops", "recoveries"):
         return str(int(v))
-    return f"{v:.2f}" if key in ("ssr", "switch_rate", "time_to_reach") else f"{v:.3f}"
+    return (
+        f"{v:.2f}"
+        if key in ("ssr", "switch_rate", "time_to_reach", "falls_per_min")
+        else f"{v:.3f}"
+    )
 
 
 def _best(rows: Sequence[LevelSummary], key: str, higher: bool) -> float | None:

@@ -68,6 +68,7 @@ def test_eval_summary_pools_frames_and_counts_successes():
     # frame-weighted: (0.1 * 10 + 0.4 * 30) / 40 = 0.325
     assert a.mpbpe == pytest.approx(0.325)
     assert a.time_to_reach == pytest.approx(1.5) and a.falls == 1 and a.frames == 40
+    assert a.falls_per_min == pytest.approx(60.0 * 1 / (2 * 3.0))  # 1 fall in 6 s
 
 
 def test_eval_markdown_table_has_the_paper_layout():
