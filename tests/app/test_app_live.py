@@ -199,6 +199,21 @@ def test_browser_renders_robot_and_clicks_reach_runtime(live):
                 ".forEach(b => b.click())"
             )
             (ARTIFACTS / "app_browser.png").write_bytes(_png(cdp))
+            # A second tab on the same server: both are clients of one runtime, and a press
+            # in either reaches it (the viser server broadcasts one shared scene).
+            live.session.pause(False)
+            second = ctx.new_page()
+            second.goto(live.app.url)
+            wait_for(lambda: len(live.app.server.get_clients()) >= 2, 60, "a second client")
+            second.get_by_role("button", name="walk").wait_for(timeout=60_000)
+            n_req = len(live.events("switch_requested"))
+            _click(second, "walk")
+            _click(page, "dance")
+            wait_for(lambda: len(live.events("switch_requested")) >= n_req + 2, 30, "both tabs")
+            got = [e["skill"] for e in live.events("switch_requested")[n_req:]]
+            assert sorted(got[:2]) == ["dance", "walk"]
+            assert live.session.snapshot()["scheduler"]["commanded_skill"] == got[1]
+            live.session.pause()
             ctx.close()
         assert Image.open(ARTIFACTS / "app_browser.png").size == (880, 560)
     finally:
