@@ -100,11 +100,22 @@ def main() -> None:
         else train(lib, a.steps, a.out, a.resume, a.nthread, a.symmetry, a.stop_at)
     )
     train_min = (time.time() - t0) / 60
-    res = {"steps": a.steps, "train_minutes": train_min, **evaluate(ckpt, lib, a.trials)}
+    import torch
+
+    trained = int(torch.load(ckpt, map_location="cpu", weights_only=True).get("env_steps", 0))
+    res = {
+        "budget_steps": a.steps,
+        "trained_steps": trained,
+        "train_minutes_this_call": train_min,
+        **evaluate(ckpt, lib, a.trials),
+    }
     if a.json:
         print(json.dumps(res, indent=2))
     else:
-        print(f"budget {a.steps:,} env steps, {train_min:.1f} min of training")
+        print(
+            f"trained {trained:,} of a {a.steps:,}-step schedule"
+            f" ({train_min:.1f} min of training in this call)"
+        )
         print(f"passed: {res['passed']}   mean E_mpbpe {res['mean_mpbpe']:.3f} m")
         for i, r in enumerate(res["trials"]):
             print(f"  trial {i}: fell/e-stop {r['fell_or_estop']}, E_mpbpe {r['mpbpe']:.3f} m")
