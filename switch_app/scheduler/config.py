@@ -78,11 +78,15 @@ class SchedulerCfg:
     by d, decaying linearly to 0 over this many steps (0.5 s at 50 fps): the tracker needs
     time to close a planned gap."""
     sim_joint_vel_weight: float = 0.1
-    """Weight of the joint-velocity term in the *tracking* sim (drift replan, divergence
-    e-stop); entry selection keeps the graph's d. Measured 3 ticks after starting exactly on
+    """Weight of the joint-velocity term in the scheduler's distance: the tracking sim (drift
+    replan, divergence e-stop) and the entry check (attach below A, no entry at or above B).
+    The graph's edges and V* keep the paper's d. Measured 3 ticks after starting exactly on
     the reference: an early policy's d was 15-23 on stand/walk/kick, almost all joint velocity
     (pose terms 0.7-1.0), so plain d e-stopped a robot that tracked well; lying vs standing
-    stays >= 15 (velocity 0), so a fall still trips B."""
+    stays >= 15 (velocity 0), so a fall still trips B. Session 2: with the entry check still
+    on plain d, a policy walking at E_mpbpe 0.07 m drifted to sim 6.05 > A, the replan found
+    no entry under 14 by plain d and e-stopped it ("no_entry"), and the damped robot fell:
+    both now use this one weighted distance."""
     track_check_every: int = 1
     """Compute sim (robot FK + distance) every this many ticks; triggers always compute it."""
     stationary_ang_vel: float = 0.3

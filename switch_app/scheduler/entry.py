@@ -45,6 +45,7 @@ def gather_candidates(
     current: int,
     target: TargetSet,
     eligible: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
 ) -> Candidates:
     """Return top-k eligible frames for features x (D,), plus the tracked frame and T's nearest.
 
@@ -55,6 +56,10 @@ def gather_candidates(
         current: the frame node being tracked, or -1 when there is none.
         target: the target set T.
         eligible: (F,) bool frames allowed as entries (None: all).
+        weights: (D,) per-feature weights of the distance the candidates are judged by
+            (None: the paper's d, all ones). The index retrieves by d; the gathered
+            candidates are then re-measured with these weights, so the entry check uses the
+            same distance as the scheduler's tracking measure ``sim``.
 
     """
     feats, x32 = index.features, x.astype(np.float32)
@@ -75,6 +80,8 @@ def gather_candidates(
     if len(ex):
         nodes = np.concatenate([nodes, ex])
         dist = np.concatenate([dist, np.abs(feats[ex] - x32).sum(axis=1, dtype=np.float64)])
+    if weights is not None:
+        dist = (np.abs(feats[nodes] - x32) * weights).sum(axis=1, dtype=np.float64)
     order = np.lexsort((nodes, dist))
     return Candidates(nodes[order], dist[order])
 

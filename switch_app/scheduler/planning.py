@@ -92,8 +92,15 @@ def recovery_target(graph: SkillGraph, table: FrameTable, cfg: SchedulerCfg) -> 
 class EntryPlanner:
     """Entry check + planner + track layout for the online scheduler."""
 
-    def __init__(self, graph: SkillGraph, table: FrameTable, cfg: SchedulerCfg) -> None:
-        self.graph, self.table, self.cfg = graph, table, cfg
+    def __init__(
+        self,
+        graph: SkillGraph,
+        table: FrameTable,
+        cfg: SchedulerCfg,
+        weights: np.ndarray | None = None,
+    ) -> None:
+        """``weights`` (D,): feature weights of the entry distance (None: the paper's d)."""
+        self.graph, self.table, self.cfg, self.weights = graph, table, cfg, weights
         pcfg = make_planner_cfg(cfg)
         self.index = make_entry_index(graph, pcfg)
         self.planners = {name: make_planner(name, pcfg) for name in PLANNERS}
@@ -107,7 +114,9 @@ class EntryPlanner:
         """Run the entry check and, unless it defers, the planner; lay out the track."""
         t0, cfg = time.perf_counter(), self.cfg
         eligible = np.abs(self.root_height - req.robot_height) <= self.max_height_gap
-        cands = gather_candidates(self.index, req.x, cfg.k, req.current, req.target, eligible)
+        cands = gather_candidates(
+            self.index, req.x, cfg.k, req.current, req.target, eligible, self.weights
+        )
         dec = select_entry(cands, cfg.A, req.limit, req.planner, req.current, req.target)
         if dec.kind == "estop":
             return PlanResult(dec, None, False, 1e3 * (time.perf_counter() - t0))

@@ -82,8 +82,13 @@ class OnlineScheduler:
         graph.skill_index(cfg.initial_skill)
         self.graph, self.table, self.featurizer, self.cfg = graph, table, featurizer, cfg
         n = len(table.joint_pos[0])
-        self._vel = slice(n, 2 * n)  # joint-velocity block of the features (q, qdot, p)
-        self.planning = EntryPlanner(graph, table, cfg)
+        self.weights = np.ones(graph.features.shape[1])
+        """Feature weights of the scheduler's distance: the paper's d with the joint-velocity
+        block (features are q, qdot, p) scaled by ``sim_joint_vel_weight``. One distance for
+        the tracking measure sim and for the entry check, so a drift replan (sim > A) cannot
+        find every entry beyond B by a stricter measure and e-stop a robot that tracks."""
+        self.weights[n : 2 * n] = cfg.sim_joint_vel_weight
+        self.planning = EntryPlanner(graph, table, cfg, self.weights)
         self._planner = checked_planner(cfg.planner)
         self._events: deque[dict] = deque(maxlen=cfg.max_events)
         self._intents: list[Intent] = []
@@ -104,7 +109,7 @@ class OnlineScheduler:
         cfg = self.cfg
         placed, self._start = self._start, None  # a start_at() position, used once
         skill, frame = placed or (cfg.initial_skill, 0)
-        self._cmd, self._target = skill, target_prefix(self.graph, skill, cfg.tau)
+        self._set_target(skill)
         self._stage: TargetSet | None = None
         self._estop: EStopState | None = None
         self._recovering, self._sim, self._next_auto = False, 0.0, -np.inf
@@ -213,16 +218,37 @@ class OnlineScheduler:
     def _measure(self) -> np.ndarray:
         """Return the robot's features and update sim against the current target."""
         x = self.featurizer(*self._last)
-        diff = np.abs(self.graph.features[self.player.frame] - x)
-        diff[self._vel] *= self.cfg.sim_joint_vel_weight
-        self._sim = float(diff.sum())
+        self._sim = float((np.abs(self.graph.features[self.player.frame] - x) * self.weights).sum())
         return x
+
+    def _set_target(self, skill: str) -> None:
+        """Command ``skill``: T_cmd is its first tau; ``_whole`` is all of it (drift replans)."""
+        self._cmd, self._target = skill, target_prefix(self.graph, skill, self.cfg.tau)
+        self._whole = target_prefix(self.graph, skill, 1.0)
+
+    def _is_cmd_target(self, key: str) -> bool:
+        return key in (self._target.key, self._whole.key)
+
+    def _drift_target(self, trigger: str) -> TargetSet:
+        """The set a replan aims for: T_rec (stage one), T_cmd, or, for a drift replan while
+        already on the commanded skill, any frame of it. Without the last, a robot drifting on
+        its walk was sent to walk's prefix through stand (paths rank by V* to T_cmd), i.e. the
+        walk restarted instead of going on."""
+        if self._stage is not None:
+            return self._stage
+        p = self.player
+        on_cmd = self.graph.frame_skill[p.frame] == self.graph.skill_index(self._cmd)
+        reached = p.track.reach >= 0 and p.i >= p.track.reach
+        if trigger == "drift" and on_cmd and reached and self._is_cmd_target(p.track.target.key):
+            return self._whole
+        return self._target
 
     def _replan(self, trigger: str, x: np.ndarray) -> bool:
         """Plan for ``trigger`` and install the track; False when no entry is below the limit."""
         if trigger in ("command", "recovery_stage2"):
             self._stage = None
         fresh = trigger in ("init", "recovery")  # no reference to stay continuous with
+        target = self._drift_target(trigger)
         qpos = self._last[0]
         req = PlanRequest(
             trigger=trigger,
@@ -230,7 +256,7 @@ class OnlineScheduler:
             robot_xy=qpos[:2],
             robot_yaw=float(yaw_of(qpos[3:7])),
             robot_height=float(qpos[2]),
-            target=self._stage or self._target,
+            target=target,
             cmd_target=self._target,
             current=-1 if fresh else self.player.frame_node(self.graph.num_frames),
             current_transform=self.player.transform(),
@@ -265,7 +291,7 @@ class OnlineScheduler:
             self._emit("stage_reached", target=tr.target.key)
             return
         self._emit("target_reached", target=tr.target.key)
-        if self._recovering and tr.target.key == self._target.key:
+        if self._recovering and self._is_cmd_target(tr.target.key):
             self._recovering = False
             self._emit("recovered", target=tr.target.key)
 
@@ -312,7 +338,7 @@ class OnlineScheduler:
         if skill == self._cmd and not self.player.holding:
             self._emit("switch_requested", skill=skill, ignored=True)
             return
-        self._cmd, self._target = skill, target_prefix(self.graph, skill, self.cfg.tau)
+        self._set_target(skill)
         self._emit("switch_requested", skill=skill, deferred=self._estop is not None)
         if self._estop is None:
             self._pending = "command"
@@ -337,7 +363,8 @@ class OnlineScheduler:
         if self._recovering:
             return "recovering"
         reached = p.track.reach >= 0 and p.i >= p.track.reach
-        return "tracking" if reached and p.track.target.key == self._target.key else "transitioning"
+        on_cmd = self._is_cmd_target(p.track.target.key)
+        return "tracking" if reached and on_cmd else "transitioning"
 
     def snapshot(self) -> dict:
         """Return plain data for UI/logging (mode, current frame, targets, sim, path, latency)."""

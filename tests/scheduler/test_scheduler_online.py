@@ -150,10 +150,11 @@ def test_error_between_a_and_b_replans_with_cooldown():
 
 def test_distant_entry_gets_entry_buffers():
     # sim ~ 9 from every frame: A < sim < B, so the entry is planned, placed on the robot
-    # and reached through ceil(9 / 10) = 1 buffer step (kappa 1), then tracked.
+    # and reached through ceil(9 / 10) = 1 buffer step (kappa 1), then tracked. The error is
+    # in joint positions: joint velocities count 0.1 in the scheduler's distance.
     rng = np.random.default_rng(2)
     s = make_scheduler()
-    state = noisy(frame_state("stand", 0), rng, q=0.0, qd=0.4)
+    state = noisy(frame_state("stand", 0), rng, q=0.3, qd=0.0)
     s.observe(*state, 0.0)
     info = s.snapshot()["path"]["entry"]
     assert s.cfg.A < info["distance"] < s.cfg.B and info["buffers"] == 1
@@ -220,3 +221,26 @@ def test_start_at_is_used_by_the_next_reset_only():
     )
     with pytest.raises((KeyError, IndexError)):
         s.start_at("kick", 10_000)
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_drift_on_the_commanded_skill_goes_on_with_it(planner):
+    """Drifting mid-walk (walk commanded and reached) re-attaches to the nearest walk frame
+    (the same gait phase, possibly a cycle later); it neither restarts walk from its prefix
+    through another skill nor e-stops, although the joint-velocity error alone puts every
+    frame beyond B by the paper's plain d."""
+    rng = np.random.default_rng(3)
+    s = make_scheduler(initial_skill="walk", planner=planner)
+    c = Clock(s)
+    c.run(150)  # exactly on the reference, past walk's prefix T_cmd (80 frames)
+    frame = s.snapshot()["current"]["frame"]
+    assert s.mode == "tracking" and frame > 100
+    for _ in range(3):  # q error 0.25 rad (sim ~ 7.5 > A), qdot error 1 rad/s (plain d +23)
+        c.tick(noisy(state_of(s.current()), rng, q=0.25, qd=1.0))
+    drift = [e for e in c.of("path_installed") if e["trigger"] == "drift"]
+    assert not c.of("estop") and len(drift) == 1
+    path = drift[0]
+    assert path["transitions"] == [] and path["segments"][0][0] == "walk"
+    assert path["segments"][0][1] > 80 and path["target"].startswith("walk[")
+    c.run(5)
+    assert s.mode == "tracking"

@@ -123,7 +123,7 @@ def test_user_estop_damps_at_once_and_waits_for_release():
 def test_no_entry_at_init_estops():
     s = make_scheduler()
     qpos, qvel = frame_state("stand", 0)
-    qvel[6:] = 3.0  # every joint at 3 rad/s: d >= 87 from every frame
+    qvel[6:] = 8.0  # every joint at 8 rad/s: >= 23 from every frame (velocity weight 0.1)
     Clock(s).tick((qpos, qvel))
     assert s.mode == "estop" and s.snapshot()["estop"]["reason"] == "no_entry"
 
