@@ -230,10 +230,12 @@ class OnlineScheduler:
         return key in (self._target.key, self._whole.key)
 
     def _drift_target(self, trigger: str) -> TargetSet:
-        """The set a replan aims for: T_rec (stage one), T_cmd, or, for a drift replan while
-        already on the commanded skill, any frame of it. Without the last, a robot drifting on
-        its walk was sent to walk's prefix through stand (paths rank by V* to T_cmd), i.e. the
-        walk restarted instead of going on."""
+        """Return the set a replan aims for: T_rec (stage one), T_cmd, or all of the skill.
+
+        All of the commanded skill for a drift replan while already on it: with T_cmd, a robot
+        drifting on its walk was sent to walk's prefix through stand (paths rank by V* to
+        T_cmd), i.e. the walk restarted instead of going on.
+        """
         if self._stage is not None:
             return self._stage
         p = self.player
