@@ -79,6 +79,7 @@ def summarise_level(policy: str, level: str, results: Sequence[TrialResult]) -> 
     means = pooled_means([r.sums for r in results])
     reached = [ok for r in results for ok in r.reached]
     times = [t for r in results for t in r.time_to_reach if t is not None]
+    falls = sum(r.falls for r in results)
     return LevelSummary(
         policy=policy,
         level=level,
@@ -88,10 +89,8 @@ def summarise_level(policy: str, level: str, results: Sequence[TrialResult]) -> 
         time_to_reach=_mean(times),
         nr=means["nr"],
         **{k: means[k] for k in METRIC_NAMES},
-        falls=sum(r.falls for r in results),
-        falls_per_min=60.0
-        * sum(r.falls for r in results)
-        / max(sum(r.duration for r in results), 1e-9),
+        falls=falls,
+        falls_per_min=60.0 * falls / max(sum(r.duration for r in results), 1e-9),
         estops=sum(r.estops for r in results),
         recoveries=sum(r.recoveries for r in results),
         frames=sum(r.sums["nr"][1] for r in results),

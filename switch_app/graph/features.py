@@ -91,9 +91,20 @@ def library_features(library: MotionLibrary, cfg: GraphCfg) -> np.ndarray:
     return np.concatenate([clip_features(c, cfg) for c in library.clips]).astype(np.float32)
 
 
-def feature_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Return the paper's d between feature vectors (..., D) and (..., D): an L1 norm."""
-    return np.abs(np.asarray(a, np.float64) - np.asarray(b, np.float64)).sum(axis=-1)
+def feature_distance(a: np.ndarray, b: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """Return the paper's d between feature vectors (..., D) and (..., D): an L1 norm.
+
+    ``weights`` (D,) scales each feature's term (None: all ones, d itself).
+    """
+    diff = np.abs(np.asarray(a, np.float64) - np.asarray(b, np.float64))
+    return (diff if weights is None else diff * weights).sum(axis=-1)
+
+
+def feature_weights(dim: int, joint_vel: float) -> np.ndarray:
+    """Return (D,) weights of d with the joint-velocity block (features q, qdot, p) scaled."""
+    w = np.ones(dim)
+    w[NUM_JOINTS : 2 * NUM_JOINTS] = joint_vel
+    return w
 
 
 def distance_terms(a: np.ndarray, b: np.ndarray) -> dict[str, float]:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from switch_app.graph.entry import Candidates, EntryIndex
+from switch_app.graph.features import feature_distance
 from switch_app.graph.planners import TargetSet
 
 
@@ -81,7 +82,7 @@ def gather_candidates(
         nodes = np.concatenate([nodes, ex])
         dist = np.concatenate([dist, np.abs(feats[ex] - x32).sum(axis=1, dtype=np.float64)])
     if weights is not None:
-        dist = (np.abs(feats[nodes] - x32) * weights).sum(axis=1, dtype=np.float64)
+        dist = feature_distance(feats[nodes], x, weights)
     order = np.lexsort((nodes, dist))
     return Candidates(nodes[order], dist[order])
 

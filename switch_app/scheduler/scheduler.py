@@ -30,7 +30,7 @@ from collections import deque
 
 import numpy as np
 
-from switch_app.graph.features import StateFeaturizer
+from switch_app.graph.features import StateFeaturizer, feature_distance, feature_weights
 from switch_app.graph.planners import PLANNERS, TargetSet, target_prefix
 from switch_app.graph.skill_graph import SkillGraph
 from switch_app.reference.frame import FrameTable, ReferenceFrame, yaw_of
@@ -81,13 +81,11 @@ class OnlineScheduler:
         check_compatible(graph, table, featurizer)
         graph.skill_index(cfg.initial_skill)
         self.graph, self.table, self.featurizer, self.cfg = graph, table, featurizer, cfg
-        n = len(table.joint_pos[0])
-        self.weights = np.ones(graph.features.shape[1])
+        self.weights = feature_weights(graph.features.shape[1], cfg.sim_joint_vel_weight)
         """Feature weights of the scheduler's distance: the paper's d with the joint-velocity
-        block (features are q, qdot, p) scaled by ``sim_joint_vel_weight``. One distance for
-        the tracking measure sim and for the entry check, so a drift replan (sim > A) cannot
-        find every entry beyond B by a stricter measure and e-stop a robot that tracks."""
-        self.weights[n : 2 * n] = cfg.sim_joint_vel_weight
+        block scaled by ``sim_joint_vel_weight``. One distance for the tracking measure sim
+        and for the entry check, so a drift replan (sim > A) cannot find every entry beyond B
+        by a stricter measure and e-stop a robot that tracks."""
         self.planning = EntryPlanner(graph, table, cfg, self.weights)
         self._planner = checked_planner(cfg.planner)
         self._events: deque[dict] = deque(maxlen=cfg.max_events)
@@ -218,7 +216,7 @@ class OnlineScheduler:
     def _measure(self) -> np.ndarray:
         """Return the robot's features and update sim against the current target."""
         x = self.featurizer(*self._last)
-        self._sim = float((np.abs(self.graph.features[self.player.frame] - x) * self.weights).sum())
+        self._sim = float(feature_distance(self.graph.features[self.player.frame], x, self.weights))
         return x
 
     def _set_target(self, skill: str) -> None:

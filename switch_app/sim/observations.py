@@ -81,6 +81,16 @@ def privileged(robot: RobotState, ref: ReferenceFrame) -> np.ndarray:
     return np.concatenate([r.reshape(n, -1), (r - f).reshape(n, -1), v, h], axis=1)
 
 
+def privileged_layout(num_keypoints: int) -> list[tuple[str, int]]:
+    """Return the terms of :func:`privileged`, in order, as (name, size)."""
+    return [
+        ("robot_keypoints_local", 3 * num_keypoints),
+        ("keypoint_error_local", 3 * num_keypoints),
+        ("root_lin_vel_b", 3),
+        ("heights", 2),
+    ]
+
+
 def layout(cfg: ObsCfg, num_keypoints: int, num_joints: int = 29) -> dict:
     """Return the actor observation layout (names and sizes, in order) for checkpoints."""
     g = [("ref_keypoints_local", 3 * num_keypoints), ("kappa", 1)]

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from switch_app.robot.symmetry import PSEUDO_SIGN, VEC_SIGN, Mirror
+from switch_app.sim.observations import privileged_layout
 
 _MAT6_SIGN = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
@@ -81,12 +82,7 @@ def actor_terms(layout: dict) -> list[tuple[str, int]]:
 
 def critic_terms(layout: dict, num_keypoints: int) -> list[tuple[str, int]]:
     """Actor terms plus the privileged ones (``observations.privileged``)."""
-    return actor_terms(layout) + [
-        ("robot_keypoints_local", 3 * num_keypoints),
-        ("keypoint_error_local", 3 * num_keypoints),
-        ("root_lin_vel_b", 3),
-        ("heights", 2),
-    ]
+    return actor_terms(layout) + privileged_layout(num_keypoints)
 
 
 def env_mirrors(env) -> tuple[ObsMirror, ObsMirror]:
