@@ -5,6 +5,7 @@ Examples::
     switch train --motions builtin --preset switch --out policies/switch
     switch train --motions my_lib --preset base --out policies/base --steps 2000000 --num-envs 128
     switch train --motions builtin --out policies/switch --resume          # continue a run
+    switch train --motions builtin --out policies/v2 --init-from policies/v1/train_state.pt
     switch train --motions builtin --out policies/x --train.ppo.learning-rate 3e-4 --json
 
 Every field of the TrainConfig tree is overridable as ``--train.<path>``; ``--preset`` sets
@@ -76,6 +77,10 @@ class TrainCommandConfig:
     """Continue the run in --out from its train_state.pt (same iteration, optimiser, RNG)."""
     overwrite: bool = False
     """Start afresh even if --out already holds a train_state.pt."""
+    init_from: Path | None = None
+    """Warm start: a new run from another run's weights (checkpoint.pt or train_state.pt),
+    e.g. after editing the motions; fresh optimiser, counters and curricula (see
+    --train.curriculum.ramp 0 0 to hold them at their final values)."""
     edges: Path | None = None
     """Cross-skill edges as .npy/.csv (E, 5): p, i, q, j, n_buffer (None: the skill graph's)."""
     graph_cache: Path | None = None
@@ -133,6 +138,10 @@ def check_run_folder(cmd: TrainCommandConfig) -> Path:
             f"switch train: error: {state} exists; pass --resume to continue the "
             "run or --overwrite to start afresh"
         )
+    if cmd.resume and cmd.init_from is not None:
+        raise SystemExit(
+            "switch train: error: --resume continues a run, --init-from starts one; use one"
+        )
     if cmd.resume and not state.exists():
         raise SystemExit(f"switch train: error: --resume: {state} not found")
     return state
@@ -151,6 +160,8 @@ def run_train(cmd: TrainCommandConfig) -> dict:
     try:
         if cmd.resume:
             runner.load(state)
+        elif cmd.init_from is not None:
+            runner.init_from(cmd.init_from)
         result = runner.learn(cmd.stop_at)
     except CheckpointError as e:
         raise SystemExit(f"switch train: error: {e}") from None

@@ -42,6 +42,16 @@ stance puts the COM (the foot outline's centre is 6 mm further forward)."""
 BALANCE_TOWARD = 0.9
 """Fraction of the way from mid-feet to the stance foot the COM goes before a foot lifts:
 fully over the foot, the lifted leg would lean out further than the ankle roll allows."""
+ZMP_LEAD = 0.03
+"""How far a weight shift may put the inverted-pendulum ZMP ahead of (or behind) the COM, m.
+
+A shift's duration is set from its length so that the minimum-jerk profile's peak
+acceleration stays under ``g * ZMP_LEAD / COM_HEIGHT``: a faster shift asks the feet for a
+ZMP beyond the stance foot's edge, and the robot tips over it however well it tracks."""
+COM_HEIGHT = 0.66
+"""COM height of the (slightly dipped) standing G1, m; sets the pendulum's time scale."""
+MIN_JERK_PEAK = 10.0 / np.sqrt(3.0)
+"""Peak acceleration of a minimum-jerk blend over distance d and time T, in units of d/T^2."""
 PLANTED = PLANTED_W
 """IK weight of a foot's position, and of its orientation while it is on the floor."""
 AIR_ROT_WEIGHT = 0.3
@@ -102,13 +112,23 @@ def _support_centre(tl: Timeline, side: str) -> np.ndarray:
     return tl.value(f"{side}foot")[:2] + FOOT_CENTRE
 
 
-def shift_com(tl: Timeline, duration: float, side: str | None, toward: float = 1.0) -> None:
-    """Move the COM over one foot (``side`` 'l'/'r') or midway between both (None)."""
+def shift_duration(distance: float, shortest: float = 0.0) -> float:
+    """Return the time a COM shift of ``distance`` m needs to keep the ZMP within ZMP_LEAD, s."""
+    need = np.sqrt(MIN_JERK_PEAK * COM_HEIGHT * distance / (9.81 * ZMP_LEAD))
+    return float(max(shortest, np.ceil(need * 10.0) / 10.0))
+
+
+def shift_com(tl: Timeline, side: str | None, toward: float = 1.0, shortest: float = 0.0) -> float:
+    """Move the COM over one foot (``side`` 'l'/'r') or midway between both (None).
+
+    The shift lasts :func:`shift_duration` of its length (at least ``shortest`` s); returns
+    that duration, so side-by-side channels can be given the same one.
+    """
     mid = 0.5 * (_support_centre(tl, "l") + _support_centre(tl, "r"))
-    if side is None:
-        tl.move(duration, com=mid)
-        return
-    tl.move(duration, com=mid + toward * (_support_centre(tl, side) - mid))
+    goal = mid if side is None else mid + toward * (_support_centre(tl, side) - mid)
+    duration = shift_duration(float(np.linalg.norm(goal - tl.value("com"))), shortest)
+    tl.move(duration, com=goal)
+    return duration
 
 
 def step(
@@ -159,10 +179,10 @@ def walk() -> MotionClip:
         swing = 0.15 if side == "l" else -0.15  # the arm opposite the swing leg goes forward
         q = posture(q0, left_shoulder_pitch=0.2 + swing, right_shoulder_pitch=0.2 - swing)
         tl.move(0.6, joints=q, advance=False)
-        shift_com(tl, 0.6, stance, toward=BALANCE_TOWARD)
+        shift_com(tl, stance, toward=BALANCE_TOWARD)
         step(tl, side, (dx, 0.0))
     tl.move(0.7, joints=q0, pelvis=p0, advance=False)
-    shift_com(tl, 0.7, None)
+    shift_com(tl, None)
     tl.wait(0.3)
     return clip_from_timeline("walk", tl, FPS, tags=("locomotion",))
 
@@ -181,7 +201,7 @@ def kick() -> MotionClip:
     guard = arms(arms(q0, "l", -0.4, 0.25, 0.0, 0.2), "r", 0.3, 0.25, 0.0, 0.5)
     tl.wait(0.3)
     tl.move(0.8, joints=guard, pelvis=p0 - [0, 0, 0.03, 0, 0, 0], advance=False)
-    shift_com(tl, 0.8, "l", toward=BALANCE_TOWARD)
+    shift_com(tl, "l", toward=BALANCE_TOWARD)
     up = _lifted(tl, "r", 0.1)
     tl.move(0.4, rfoot=up, w_rfoot=[PLANTED, AIR_ROT_WEIGHT])
     # Chamber: knee up, foot under it; then extend the leg so the sole pushes forward.
@@ -193,7 +213,7 @@ def kick() -> MotionClip:
     tl.move(0.6, rfoot=up, w_rfoot=[PLANTED, PLANTED])
     tl.move(0.4, rfoot=rest)
     tl.move(0.8, joints=q0, pelvis=p0, advance=False)
-    shift_com(tl, 0.8, None)
+    shift_com(tl, None)
     tl.wait(0.3)
     return clip_from_timeline("kick", tl, FPS, tags=("strike",))
 
@@ -240,15 +260,15 @@ def dance() -> MotionClip:
         q = posture(q, waist_yaw=0.2 if side == "l" else -0.2)
         tl.move(0.5, pelvis=dip, advance=False)
         tl.move(1.0, joints=q, advance=False)
-        shift_com(tl, 0.5, side, toward=0.6)
+        shift_com(tl, side, toward=0.6)
         tl.move(0.5, pelvis=p0)
     tl.move(0.7, joints=arms(arms(q0, "l", -0.6, 0.9, 0.0, 0.4), "r", -0.6, 0.9, 0.0, 0.4))
     tl.move(0.7, joints=q0, advance=False)
-    shift_com(tl, 0.7, "l", toward=BALANCE_TOWARD)
+    shift_com(tl, "l", toward=BALANCE_TOWARD)
     step(tl, "r", (0.12, 0.0))
     tl.wait(0.2)
     step(tl, "r", (-0.12, 0.0))
-    shift_com(tl, 0.7, None)
+    shift_com(tl, None)
     tl.wait(0.3)
     return clip_from_timeline("dance", tl, FPS, tags=("expressive",))
 

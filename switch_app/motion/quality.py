@@ -1,4 +1,4 @@
-"""Kinematic-quality figures of clips: slide, penetration, limits, smoothness (layer: motion).
+"""Kinematic-quality figures of clips: slide, penetration, limits, balance (layer: motion).
 
 Pure functions over a clip's qpos and MuJoCo FK; the built-in skill tests and
 ``benchmarks/builtin_quality.py`` both use them, so the figures they print are the ones tested.
@@ -24,6 +24,8 @@ STATIC_COM_SPEED = 0.1
 """A standing frame is static when the COM speed is below this around it, m/s."""
 STATIC_WINDOW = 5
 """Half-width of the window the COM speed must stay slow in, frames (0.1 s at 50 fps)."""
+GRAVITY = 9.81
+"""m/s^2, for the inverted-pendulum ZMP."""
 
 
 @dataclass(frozen=True)
@@ -182,6 +184,33 @@ def com_margins(geom: ClipGeometry, fps: float, max_speed: float = STATIC_COM_SP
     return out
 
 
+def zmp_xy(com: np.ndarray, fps: float) -> np.ndarray:
+    """Return the (T, 2) zero-moment point of the linear inverted pendulum over a COM path.
+
+    ``p = c_xy - c_z / g * c''_xy`` with the acceleration from central differences of the
+    (T, 3) COM at ``fps``; the body's angular momentum is ignored. Where the ZMP leaves the
+    support, the feet cannot produce the COM's acceleration and the robot tips over an edge.
+    """
+    acc = np.gradient(np.gradient(com, 1.0 / fps, axis=0), 1.0 / fps, axis=0)
+    return com[:, :2] - com[:, 2:3] / GRAVITY * acc[:, :2]
+
+
+def zmp_margins(geom: ClipGeometry, fps: float) -> np.ndarray:
+    """Return (T,) ZMP support margins in standing frames (feet alone carry the body), m.
+
+    Standing as in :func:`com_margins`; NaN elsewhere. Negative: the motion asks the feet
+    for a moment they cannot give, however well the joints track it.
+    """
+    contact = geom.foot_lowest_z < CONTACT_HEIGHT
+    standing = contact.any(axis=1) & (geom.nonfoot_lowest_z > 0.02)
+    zmp = zmp_xy(geom.com, fps)
+    out = np.full(len(contact), np.nan)
+    for t in np.flatnonzero(standing):
+        pts = geom.foot_points_xy[t, contact[t]].reshape(-1, 2)
+        out[t] = support_margin(zmp[t], pts, geom.foot_radius)
+    return out
+
+
 @dataclass(frozen=True)
 class SkillQuality:
     """Kinematic-quality figures of one clip (lengths in cm, angles in rad)."""
@@ -203,6 +232,8 @@ class SkillQuality:
     static_frames: int
     min_standing_com_margin_cm: float
     """Smallest COM margin over all standing frames, moving or not (negative: COM outside)."""
+    min_zmp_margin_cm: float
+    """Smallest inverted-pendulum ZMP margin over standing frames (negative: tips over)."""
     start_pose_dist: float
     """pose_distance of the first frame to the default standing pose."""
     end_pose_dist: float
@@ -234,6 +265,7 @@ def skill_quality(clip: MotionClip, model: mujoco.MjModel | None = None) -> Skil
         min_com_margin_cm=100 * float(np.min(margins[static])) if static.any() else float("nan"),
         static_frames=int(static.sum()),
         min_standing_com_margin_cm=100 * float(np.nanmin(standing)),
+        min_zmp_margin_cm=100 * float(np.nanmin(zmp_margins(geom, clip.fps))),
         start_pose_dist=pose_distance(qpos[0], ref),
         end_pose_dist=pose_distance(qpos[-1], ref),
     )

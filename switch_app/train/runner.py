@@ -49,6 +49,8 @@ TRAIN_STATE, POLICY_FILE, LOG_FILE, CURVE_FILE = (
 )
 RESUME_FIELDS = ("obs_layout", "action", "obs_dim", "robot_hash", "library_hash", "graph_hash")
 """Metadata that must match for ``--resume`` (a policy load checks all but the library)."""
+WARM_START_FIELDS = ("obs_layout", "action", "obs_dim", "robot_hash")
+"""Metadata that must match for ``--init-from``: same robot and interfaces, any motions."""
 
 
 def rsl_rl_cfg(ppo: PpoCfg) -> dict:
@@ -373,6 +375,27 @@ class Runner:
         self.history = truncate_log(self.out_dir / LOG_FILE, self.iteration)
         self.curriculum = self._apply_curriculum(self.env)
         self.env.reset()
+
+    def init_from(self, path: Path) -> None:
+        """Start this run from another run's weights (``--init-from``): a warm start.
+
+        Takes the actor (with its observation normaliser and action std) and, from a training
+        checkpoint, the critic; the optimiser, counters, sampler and curricula start afresh.
+        The motions may differ (an edited library); the robot and interfaces must match.
+        The source is recorded in the metadata as ``init_from``.
+        """
+        ckpt = ckpt_io.load_checkpoint(path)
+        ckpt_io.check_compatible(ckpt, Path(path), self.metadata, WARM_START_FIELDS)
+        self.alg.get_policy().load_state_dict(ckpt["actor"])
+        if "critic" in ckpt:
+            self.alg.critic.load_state_dict(ckpt["critic"])
+        meta = ckpt["metadata"]
+        self.metadata["init_from"] = {
+            "path": str(path),
+            "env_steps": int(ckpt.get("env_steps", 0)),
+            "library_hash": meta.get("library_hash", ""),
+            "init_from": meta.get("init_from"),  # a chain of warm starts stays traceable
+        }
 
     def close(self) -> None:
         """Release the env."""

@@ -11,13 +11,14 @@ from switch_app.motion.builtin import SKILL_NAMES, build_builtin_library
 from switch_app.robot import g1
 
 FPS = 50.0
-MIN_DURATION, MAX_DURATION = 3.0, 10.0  # s
+MIN_DURATION, MAX_DURATION = 3.0, 14.0  # s (walk and dance: slow, ZMP-timed weight shifts)
 MAX_SLIDE = 0.02  # m, stance-foot drift while in contact
 MAX_PENETRATION = 0.01  # m, any robot geom below the floor
 MAX_FLOOR_GAP = 0.02  # m, the lowest robot geom above the floor (something always touches)
 MAX_JOINT_ACCEL = 50.0  # rad/s^2, second finite difference at 50 fps
 COM_SLACK = 0.01  # m, the support hull is grown by this much
 MAX_GROUND_COM_DEFICIT = 0.06  # m, COM behind the heels as the seat touches / lifts off
+MIN_ZMP_MARGIN = 0.01  # m, inverted-pendulum ZMP inside the standing feet's support
 POSE_TOL = 0.02  # rad (or m): first/last frames vs the default standing pose
 STANDING = ("stand", "walk", "kick", "kungfu", "dance")
 
@@ -101,6 +102,25 @@ def test_com_stays_near_the_support_while_standing(library, geometry, name):
     margins = quality.com_margins(geometry[name], library[name].fps, max_speed=np.inf)
     worst = np.nanmin(margins)
     assert worst > (-COM_SLACK if name in STANDING else -MAX_GROUND_COM_DEFICIT)
+
+
+@pytest.mark.parametrize("name", STANDING)
+def test_weight_shifts_keep_the_zmp_over_the_feet(library, geometry, name):
+    """The feet can produce every standing skill's COM acceleration (inverted pendulum).
+
+    Before the shifts were timed from their length, walk asked for a ZMP 17 cm outside the
+    support and the robot tipped over the stance foot's edge at the end of each shift.
+    """
+    margins = quality.zmp_margins(geometry[name], library[name].fps)
+    assert np.nanmin(margins) > MIN_ZMP_MARGIN
+
+
+def test_zmp_of_a_constant_acceleration_leads_the_com():
+    t = np.arange(50) / 50.0
+    com = np.stack([0.5 * 2.0 * t**2, np.zeros_like(t), np.full_like(t, 0.7)], axis=1)
+    zmp = quality.zmp_xy(com, 50.0)
+    np.testing.assert_allclose(zmp[2:-2, 0] - com[2:-2, 0], -0.7 / quality.GRAVITY * 2.0)
+    np.testing.assert_allclose(zmp[:, 1], 0.0)
 
 
 @pytest.mark.parametrize("name", STANDING)

@@ -55,6 +55,11 @@ def test_init_attaches_on_the_robot_root(planner):
     assert ev[-1]["trigger"] == "init" and ev[-1]["entry_check"] == "attach"
 
 
+def _frames(skill: str) -> int:
+    """Frames of a built-in skill (the clip lengths change when the library is re-authored)."""
+    return builtin_setup()[1].library[skill].num_frames
+
+
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_command_kick_from_stand_ends_in_kicks_prefix(planner):
     s = make_scheduler(planner=planner)
@@ -63,9 +68,9 @@ def test_command_kick_from_stand_ends_in_kicks_prefix(planner):
     s.command("kick")
     c.run(2)
     path = c.of("path_installed")[-1]
-    assert path["trigger"] == "command" and path["target"] == "kick[0:58]"
+    assert path["trigger"] == "command" and path["target"] == "kick[0:66]"
     skill, first, last = path["segments"][-1]
-    assert skill == "kick" and first < 58 and last == 288  # runs on to kick's end
+    assert skill == "kick" and first < 66 and last == _frames("kick") - 1  # runs on to the end
     assert s.mode == "tracking" and s.snapshot()["commanded_skill"] == "kick"
 
 
@@ -74,7 +79,7 @@ def test_cross_skill_hops_keep_the_reference_continuous(planner):
     # Mid-dance, kick's prefix is not within A: the planner must hop (with buffers).
     s = make_scheduler(planner=planner, initial_skill="dance")
     c = Clock(s)
-    c.run(120)
+    c.run(200)
     s.command("kick")
     jump, yaw_jump, modes = _root_steps(c, 200)
     path = c.of("path_installed")[-1]
@@ -98,7 +103,7 @@ def test_noisy_tracking_stays_attached():
 def test_walk_loops_at_its_end():
     s = make_scheduler(initial_skill="walk")
     c = Clock(s)
-    c.run(396 + 20)
+    c.run(_frames("walk") - 5 + 20)
     replans = c.of("replan")
     assert [e["trigger"] for e in replans] == ["approaching_end"]
     loop = c.of("path_installed")[-1]
@@ -111,11 +116,11 @@ def test_kick_holds_its_last_frame_still():
     c = Clock(s)
     c.run(2)
     s.command("kick")
-    c.run(289 + 30)
+    c.run(_frames("kick") + 30)
     assert c.of("hold") and not c.of("replan")
     ref = s.current()
     cur = s.snapshot()["current"]
-    assert (cur["skill"], cur["frame"]) == ("kick", 288)
+    assert (cur["skill"], cur["frame"]) == ("kick", _frames("kick") - 1)
     assert not ref.joint_vel.any() and not ref.body_lin_vel_w.any()
     assert s.mode == "tracking" and s.finished().tolist() == [False]
     s.command("kick")  # commanding the held skill again restarts it

@@ -6,8 +6,10 @@ import csv
 
 import pytest
 import torch
+from conftest import make_synthetic_clip
 from tiny_run import NUM_ENVS, TINY_EDGES, tiny_cfg, tiny_library
 
+from switch_app.motion.library import MotionLibrary
 from switch_app.sim.observations import ObsCfg
 from switch_app.train.checkpoint import CheckpointError, load_checkpoint
 from switch_app.train.runner import LOG_FILE, POLICY_FILE, TRAIN_STATE, Runner
@@ -210,3 +212,36 @@ def test_stop_at_pauses_and_resume_finishes_the_same_schedule(library, tmp_path)
     assert (second.iteration, second.env_steps) == (3, 3 * batch)
     assert len(list(csv.DictReader(open(tmp_path / LOG_FILE)))) == 3
     second.close()
+
+
+def test_init_from_warm_starts_on_edited_motions(library, trained, tmp_path):
+    """--init-from takes the weights onto an edited library; --resume refuses that library."""
+    _, _, src = trained
+    clips = (make_synthetic_clip("a", 60), make_synthetic_clip("b", 60, 0.5))
+    edited = MotionLibrary("tiny", clips)
+    assert edited.content_hash() != library.content_hash()
+    runner = Runner(tiny_cfg(iterations=1), edited, TINY_EDGES, tmp_path)
+    with pytest.raises(CheckpointError, match="library_hash"):
+        runner.load(src / TRAIN_STATE)
+    source = load_checkpoint(src / TRAIN_STATE)
+    runner.init_from(src / TRAIN_STATE)
+    for k, v in source["actor"].items():
+        torch.testing.assert_close(runner.alg.get_policy().state_dict()[k], v)
+    for k, v in source["critic"].items():
+        torch.testing.assert_close(runner.alg.critic.state_dict()[k], v)
+    assert (runner.iteration, runner.env_steps) == (0, 0)
+    meta = runner.metadata["init_from"]
+    assert meta["library_hash"] == library.content_hash() and meta["env_steps"] == 2 * NUM_ENVS * 8
+    runner.learn()
+    saved = load_checkpoint(tmp_path / TRAIN_STATE)
+    assert saved["metadata"]["init_from"]["path"] == str(src / TRAIN_STATE)
+    assert saved["metadata"]["library_hash"] == edited.content_hash()
+    runner.close()
+
+
+def test_init_from_refuses_another_observation_layout(trained, library, tmp_path):
+    _, _, src = trained
+    runner = Runner(tiny_cfg(iterations=1, obs=ObsCfg(history=2)), library, TINY_EDGES, tmp_path)
+    with pytest.raises(CheckpointError, match="does not match"):
+        runner.init_from(src / POLICY_FILE)
+    runner.close()
