@@ -189,6 +189,10 @@ class RecoverySummary:
     trials: int
     fell: float
     """Trials in which the push knocked the robot over, %."""
+    on_back: float
+    """Trials whose fall ended lying on the back (where the built-in get_up starts), %."""
+    stood_up: float
+    """Trials in which the robot stood up again after its fall, %."""
     recovery_rate: float
     """Trials that resumed tracking the commanded skill, %."""
     time_to_resume: float
@@ -210,6 +214,8 @@ def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
                 mode=mode,
                 trials=len(rs),
                 fell=100.0 * _mean([float(r.falls > 0) for r in rs]),
+                on_back=100.0 * _mean([float(r.landed == "back") for r in rs]),
+                stood_up=100.0 * _mean([float(r.stood_up) for r in rs]),
                 recovery_rate=100.0 * _mean([float(r.resume_time is not None) for r in rs]),
                 time_to_resume=_mean(times),
                 estops=sum(r.estops for r in rs),
@@ -221,13 +227,15 @@ def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
 def recovery_table(rows: Sequence[RecoverySummary]) -> str:
     """Markdown table of the push-recovery scenario."""
     lines = [
-        "| Method | recovery | fell (%) | recovered (%) ↑ | time to resume (s) ↓ | e-stops |",
-        "|---|---|---|---|---|---|",
+        "| Method | recovery | fell (%) | on back (%) | stood up (%) | recovered (%) ↑ "
+        "| time to resume (s) ↓ | e-stops |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         t = "–" if math.isnan(r.time_to_resume) else f"{r.time_to_resume:.2f}"
         lines.append(
-            f"| {r.policy} (n={r.trials}) | {r.mode} | {r.fell:.1f} | {r.recovery_rate:.1f} "
+            f"| {r.policy} (n={r.trials}) | {r.mode} | {r.fell:.1f} | {r.on_back:.1f} "
+            f"| {r.stood_up:.1f} | {r.recovery_rate:.1f} "
             f"| {t} | {r.estops} |"
         )
     return "\n".join(lines) + "\n"

@@ -59,6 +59,10 @@ class TrialCfg:
     """How long that must last to count as a recovery, s."""
     recovery_horizon_s: float = 20.0
     """Push-recovery scenario: time simulated after the push, s."""
+    landed_after_s: float = 1.0
+    """How long after a fall starts the pose it landed in is read, s."""
+    stood_height: float = 0.6
+    """After a fall, the robot has stood up again once its root stays above this, m."""
     series_trials: int = 3
     """Keep the per-tick error series of the first this many trials per level (plots)."""
 
@@ -87,6 +91,11 @@ class TrialResult:
     """Per recovery: e-stop start -> tracking resumed, s."""
     resume_time: float | None
     """Push-recovery scenario: push start -> tracking resumed, s (None: never)."""
+    landed: str | None
+    """How the first fall ended: ``back``, ``front`` or ``side`` (None: no fall). The built-in
+    get_up starts lying on the back, so only a robot that lands there can follow it up."""
+    stood_up: bool
+    """After the first fall, the root rose above ``stood_height`` for ``resume_hold_s``."""
     duration: float
     """Simulated time, s."""
     marks: list[tuple[float, str, str]] = field(default_factory=list)
@@ -239,6 +248,28 @@ def _events(rec: Recorder, cfg: TrialCfg, height_threshold: float, dt: float) ->
     }
 
 
+def landing(quat_wxyz: np.ndarray) -> str:
+    """Classify a lying root orientation: ``back`` (belly up), ``front`` or ``side``.
+
+    Reads the z component of the pelvis' forward (x) axis, ``2 (x z - w y)``.
+    """
+    w, x, y, z = quat_wxyz
+    up = 2.0 * (x * z - w * y)
+    return "back" if up > 0.5 else "front" if up < -0.5 else "side"
+
+
+def _landing(rec: Recorder, cfg: TrialCfg, height_threshold: float, dt: float):
+    """(landed, stood_up) of the first fall of a recorded trial."""
+    falls = metrics.rising_edges(fallen(rec, cfg.fall_height, height_threshold))
+    if not len(falls):
+        return None, False
+    quat = rec.array("robot_root_quat_w")
+    i = min(int(falls[0]) + int(round(cfg.landed_after_s / dt)), len(quat) - 1)
+    up = rec.array("robot_root_pos_w")[:, 2] > cfg.stood_height
+    stood = metrics.resume_index(up, i, int(round(cfg.resume_hold_s / dt))) is not None
+    return landing(quat[i]), stood
+
+
 def _resume_time(rec: Recorder, plan: TrialPlan, cfg: TrialCfg, dt: float) -> float | None:
     """Push-recovery: time from the push start until tracking ``start_skill`` well again."""
     if not plan.pushes or plan.targets:
@@ -263,6 +294,7 @@ def _result(runtime, rec, plan, cfg, who, marks, outcome) -> TrialResult:
     for i in metrics.rising_edges(rec.array("damping").astype(bool)):
         marks.append((float(t[i]), "estop", ""))
     resume = _resume_time(rec, plan, cfg, env_cfg.dt)
+    landed, stood_up = _landing(rec, cfg, env_cfg.termination.root_height_threshold, env_cfg.dt)
     series = None
     if keep:
         series = {k: np.round(rec.array(k), 4).tolist() for k in ("t", "mpbpe", "g_mpbpe")}
@@ -276,6 +308,8 @@ def _result(runtime, rec, plan, cfg, who, marks, outcome) -> TrialResult:
         time_to_reach=tuple(ttr),
         sums=sums,
         resume_time=resume,
+        landed=landed,
+        stood_up=stood_up,
         duration=float(t[-1]) if len(t) else 0.0,
         marks=sorted(marks),
         series=series,

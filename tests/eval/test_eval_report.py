@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from switch_app.eval.levels import PushEvent, TrialPlan
@@ -17,12 +18,14 @@ from switch_app.eval.report import (
     summarise_recovery,
     write_json,
 )
-from switch_app.eval.trials import TrialResult
+from switch_app.eval.trials import TrialResult, landing
 
 KEYS = ("nr", "g_mpbpe", "mpbpe", "mpjpe", "mpjve", "mpbve", "mpbae")
 
 
-def _result(policy, level, index, success, err, frames=10, mode="scheduler", resume=None):
+def _result(
+    policy, level, index, success, err, frames=10, mode="scheduler", resume=None, landed=None
+):
     plan = TrialPlan(level, index, "stand", 3, ("walk",) * {"easy": 1, "hard": 3}.get(level, 0))
     n = len(plan.targets)
     return TrialResult(
@@ -39,6 +42,8 @@ def _result(policy, level, index, success, err, frames=10, mode="scheduler", res
         recoveries=0,
         recovery_times=(),
         resume_time=resume,
+        landed=landed,
+        stood_up=resume is not None,
         duration=3.0,
         marks=[(0.5, "command", "walk"), (2.0, "reached", "walk")],
         series={"t": [0.02, 0.04], "mpbpe": [0.1, 0.2], "g_mpbpe": [0.1, 0.3]},
@@ -97,13 +102,25 @@ def test_eval_json_and_plots_are_written(tmp_path):
 def test_eval_recovery_summary_rates_and_times():
     push = (PushEvent(1.0, (500.0, 0.0, 0.0), 0.2),)
     rs = [
-        _result("a", "push-recovery", 0, True, 0.1, resume=4.0),
-        _result("a", "push-recovery", 1, True, 0.1, resume=6.0),
-        _result("a", "push-recovery", 0, False, 0.1, mode="none"),
+        _result("a", "push-recovery", 0, True, 0.1, resume=4.0, landed="back"),
+        _result("a", "push-recovery", 1, True, 0.1, resume=6.0, landed="side"),
+        _result("a", "push-recovery", 0, False, 0.1, mode="none", landed="front"),
     ]
     for r in rs:
         r.plan = TrialPlan("push-recovery", r.plan.index, "kick", 0, (), push)
     rows = summarise_recovery(rs)
     assert [(r.mode, r.recovery_rate) for r in rows] == [("scheduler", 100.0), ("none", 0.0)]
     assert rows[0].time_to_resume == pytest.approx(5.0)
-    assert "| a (n=2) | scheduler | 0.0 | 100.0 | 5.00 |" in recovery_table(rows)
+    assert (rows[0].on_back, rows[0].stood_up, rows[1].on_back) == (50.0, 100.0, 0.0)
+    assert "| a (n=2) | scheduler | 0.0 | 50.0 | 100.0 | 100.0 | 5.00 |" in recovery_table(rows)
+
+
+@pytest.mark.parametrize(
+    ("pitch", "expected"), [(-np.pi / 2, "back"), (np.pi / 2, "front"), (0.0, "side")]
+)
+def test_eval_landing_reads_which_way_the_pelvis_faces(pitch, expected):
+    """Lying on the back the pelvis' forward axis points up (a -90 deg pitch)."""
+    quat = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+    assert landing(quat) == expected
+    roll = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # on its left side
+    assert landing(roll) == "side"
