@@ -6,16 +6,19 @@ track: slow, quasi-static (the COM is moved over the stance foot before the othe
 lifts), feet placed flat and never sliding (see ``keyframes`` for the IK channels). stand,
 walk, kick, kungfu and dance start and end in ``g1.default_qpos()`` (walk ends 0.45 m
 further forward); lie_down starts there and ends lying on the back, legs straight; get_up
-starts from lie_down's last frame and ends standing. The two ground skills are the only
-ones not statically balanced throughout: while the seat lowers to / lifts off the floor the
-COM is up to ~5 cm behind the heels. ``foot contact`` labels are geometric (lowest foot point
-within 1.5 cm of the floor). Building is deterministic; the result is cached in memory only.
+starts from lie_down's last frame and ends standing. The two ground skills land and lift
+the seat in a crouch (knees fully bent, torso and arms forward) with the COM over the feet,
+so the feet alone carry the body only while they can (COM and inverted-pendulum ZMP about
+5 cm inside the heel edge); the seat carries the leaning back and sitting up. ``foot
+contact`` labels are geometric (lowest foot point within 1.5 cm of the floor). Building is
+deterministic; the result is cached in memory only.
 """
 
 from __future__ import annotations
 
 import functools
 
+import mujoco
 import numpy as np
 
 from switch_app.motion.clip import MotionClip
@@ -26,6 +29,7 @@ from switch_app.motion.keyframes import (
     clip_from_timeline,
     foot_poses,
     pelvis_pose,
+    rig,
     standing_channels,
 )
 from switch_app.motion.library import MotionLibrary
@@ -66,8 +70,17 @@ HORSE_DEPTH = 0.2
 # -- ground ------------------------------------------------------------------------------
 SQUAT_HEIGHT = 0.40
 """Pelvis height in the balanced squat of lie_down/get_up, m."""
+CROUCH_COM_BACK = 0.05
+"""How far behind the feet's balance point (FOOT_CENTRE) the COM stays in the crouch, m.
+
+The crouch is the deepest squat, knees fully bent, torso and arms reaching forward, where
+the seat just touches the floor right behind the heels. The seat lands and lifts off there,
+so the feet carry the body alone only with the COM over them (about 4.5 cm inside the heel
+edge); sitting further back the seat cannot lift without the robot tipping back onto it."""
+CROUCH_TIME = 3.0
+"""Duration of the squat-to-crouch descent (and of get_up's rise back to the squat), s."""
 SIT_BACK = 0.18
-"""How far behind the ankles the pelvis sits on the floor, m."""
+"""How far behind the ankles the pelvis sits on the floor (leaning back from the crouch), m."""
 SIT_PITCH = -0.6
 """Pelvis pitch target sitting on the floor (leaning back), rad."""
 LIE_PITCH = -1.35
@@ -286,6 +299,39 @@ def _squat_pose(q0: np.ndarray, p0: np.ndarray) -> dict[str, np.ndarray]:
     return {"joints": legs, "pelvis": p0 + [0, 0, SQUAT_HEIGHT - p0[2], 0, 0.55, 0]}
 
 
+def _crouch_joints(q0: np.ndarray) -> np.ndarray:
+    """Return the posture of the crouch: legs folded, torso leaning forward, arms reaching."""
+    reach = arms(arms(q0, "l", -1.6, 0.2, 0.0, 0.3), "r", -1.6, 0.2, 0.0, 0.3)
+    legs = posture(reach, left_hip_pitch=-2.3, left_knee=2.7, left_ankle_pitch=-0.4)
+    legs = posture(legs, right_hip_pitch=-2.3, right_knee=2.7, right_ankle_pitch=-0.4)
+    return posture(legs, waist_pitch=0.5)
+
+
+def _crouch_pose(tl: Timeline, q0: np.ndarray) -> dict[str, np.ndarray]:
+    """Return the crouch's channels: the COM over the feet and the seat on the floor.
+
+    Probed with the pelvis height and pitch free and the seat's floor task on, so the
+    pelvis target it returns puts the seat on the floor without that task.
+    """
+    mid = 0.5 * (_support_centre(tl, "l") + _support_centre(tl, "r"))
+    com = mid - [CROUCH_COM_BACK, 0.0]
+    joints = _crouch_joints(q0)
+    free = np.array([0.0, 0.0, 0.0, 3.0, 0.0, 3.0])
+    seated = {**tl.last(), "joints": joints, "com": com, "w_pelvis": free}
+    q = tl.probe({**seated, "floor": floor(seat=100.0)})
+    return {"joints": joints, "com": com, "pelvis": pelvis_pose(q)}
+
+
+def _com_xy(qpos: np.ndarray) -> np.ndarray:
+    """Return the horizontal whole-body COM of a qpos, m."""
+    model = rig().model
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    return data.subtree_com[0, :2].copy()
+
+
 def _sit_joints(q0: np.ndarray) -> np.ndarray:
     """Return the posture of sitting on the floor, knees up, arms reaching to the knees."""
     fwd = arms(arms(q0, "l", -0.9, 0.25, 0.0, 1.3), "r", -0.9, 0.25, 0.0, 1.3)
@@ -300,16 +346,26 @@ def _hook_joints(q0: np.ndarray) -> np.ndarray:
     return posture(legs, right_hip_pitch=-1.0, right_knee=2.0, right_ankle_pitch=-0.3)
 
 
+def _crouch_down(tl: Timeline, q0: np.ndarray) -> None:
+    """From the squat, sink into the crouch, the COM task leading: the seat reaches the floor.
+
+    The COM stays over the feet throughout; the seat's floor task comes on near the floor.
+    """
+    tl.move(0.8, delay=CROUCH_TIME - 0.8, floor=floor(seat=100.0), advance=False)
+    tl.move(CROUCH_TIME, **_crouch_pose(tl, q0))
+    tl.wait(0.2)
+
+
 def _sit_down(tl: Timeline, q0: np.ndarray) -> None:
-    """From the squat, lower the seat to the floor behind the feet in one slow movement."""
+    """From the crouch, lean back onto the seat: balance is let go once the seat carries."""
     x = tl.value("lfoot")[0] - SIT_BACK
-    # A controlled sit-back: balance is let go, the pelvis pose leads (the COM ends ~5 cm
-    # behind the heels just before the seat touches).
-    tl.move(0.5, w_com=[0.0], w_pelvis=GROUND_W, advance=False)
-    # The seat's floor task takes over from the pelvis height target on the way down.
-    tl.move(0.8, delay=1.0, w_pelvis=SEATED_W, floor=floor(seat=100.0), advance=False)
-    tl.move(1.8, joints=_sit_joints(q0), pelvis=[x, 0, 0.15, 0, SIT_PITCH, 0])
-    tl.retarget("pelvis", pelvis_pose(tl.probe()))
+    tl.move(1.2, w_com=[0.0], w_pelvis=SEATED_W, advance=False)
+    com = tl.value("com")  # a key of its own, retargeted below
+    tl.move(2.4, joints=_sit_joints(q0), pelvis=[x, 0, 0.15, 0, SIT_PITCH, 0], com=com)
+    q = tl.probe()
+    tl.retarget("pelvis", pelvis_pose(q))
+    # The (weightless) COM target follows, so get_up can fade the COM task back in from it.
+    tl.retarget("com", _com_xy(q))
 
 
 def _lie_back(tl: Timeline, q0: np.ndarray) -> None:
@@ -335,6 +391,8 @@ def _lie_down_timeline() -> tuple[Timeline, dict[str, dict[str, np.ndarray]]]:
     tl.move(1.8, **_squat_pose(q0, p0))
     tl.retarget("pelvis", pelvis_pose(tl.probe()))
     poses["squat"] = tl.last()
+    _crouch_down(tl, q0)
+    poses["crouch"] = tl.last()
     _sit_down(tl, q0)
     poses["sit"] = tl.last()
     _lie_back(tl, q0)
@@ -374,12 +432,12 @@ def _extend_legs(tl: Timeline, q0: np.ndarray, poses: dict[str, dict[str, np.nda
 
 
 def lie_down() -> MotionClip:
-    """Build lie_down: squat, sit behind the feet, roll onto the back, stretch the legs, ~9.5 s."""
+    """Build lie_down: squat, crouch, lean back onto the seat, roll back, stretch legs, ~13 s."""
     return clip_from_timeline("lie_down", _lie_down_timeline()[0], FPS, tags=("ground",))
 
 
 def get_up(lying: MotionClip | None = None) -> MotionClip:
-    """Build get_up from lie_down's last pose: knees up, sit up, rise to a squat, stand, ~9.5 s.
+    """Build get_up from lie_down's last pose: knees up, sit up, crouch, rise, ~12.6 s.
 
     Args:
         lying: the lie_down clip whose last frame this skill starts from (built if None).
@@ -398,12 +456,15 @@ def get_up(lying: MotionClip | None = None) -> MotionClip:
     # Sit up: the back leaves the floor first, the arms reach forward.
     sit = poses["sit"]
     tl.move(0.6, floor=floor(seat=100.0), w_pelvis=SEATED_W, advance=False)
-    tl.move(2.0, joints=sit["joints"], pelvis=sit["pelvis"])
-    # Rise: the seat lifts off and the pelvis swings forward over the feet into the squat.
-    squat = poses["squat"]
-    tl.move(0.5, floor=floor(), w_pelvis=GROUND_W, advance=False)
-    tl.move(0.6, delay=1.6, w_com=squat["w_com"], w_pelvis=squat["w_pelvis"], advance=False)
-    tl.move(2.2, pelvis=squat["pelvis"], joints=squat["joints"])
+    tl.move(2.0, joints=sit["joints"], pelvis=sit["pelvis"], com=sit["com"])
+    # Lean forward into the crouch, the seat still carrying: torso and arms forward, the COM
+    # comes over the feet before anything lifts (the COM task fades in from where it is).
+    crouch, squat = poses["crouch"], poses["squat"]
+    tl.move(1.0, w_com=squat["w_com"], w_pelvis=squat["w_pelvis"], advance=False)
+    tl.move(2.0, joints=crouch["joints"], pelvis=crouch["pelvis"], com=crouch["com"])
+    # Rise: the floor task lets go, the seat lifts straight up with the COM over the feet.
+    tl.move(0.4, floor=floor())
+    tl.move(CROUCH_TIME, pelvis=squat["pelvis"], joints=squat["joints"], com=squat["com"])
     tl.move(1.8, joints=stand_ch["joints"], pelvis=stand_ch["pelvis"])
     tl.wait(0.3)
     return clip_from_timeline(

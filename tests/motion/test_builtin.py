@@ -17,7 +17,7 @@ MAX_PENETRATION = 0.01  # m, any robot geom below the floor
 MAX_FLOOR_GAP = 0.02  # m, the lowest robot geom above the floor (something always touches)
 MAX_JOINT_ACCEL = 50.0  # rad/s^2, second finite difference at 50 fps
 COM_SLACK = 0.01  # m, the support hull is grown by this much
-MAX_GROUND_COM_DEFICIT = 0.06  # m, COM behind the heels as the seat touches / lifts off
+MIN_GROUND_MARGIN = 0.04  # m, COM and ZMP inside the feet while they alone carry a ground skill
 MIN_ZMP_MARGIN = 0.01  # m, inverted-pendulum ZMP inside the standing feet's support
 POSE_TOL = 0.02  # rad (or m): first/last frames vs the default standing pose
 STANDING = ("stand", "walk", "kick", "kungfu", "dance")
@@ -98,10 +98,11 @@ def test_com_over_support_when_static(library, geometry, name):
 
 @pytest.mark.parametrize("name", SKILL_NAMES)
 def test_com_stays_near_the_support_while_standing(library, geometry, name):
-    """Standing skills are quasi-static; only the ground skills' sit-down/rise leave the feet."""
+    """Standing skills are quasi-static; the ground skills land and lift the seat in a crouch
+    with the COM well over the feet (it was 5 cm behind the heels, and get_up tipped back)."""
     margins = quality.com_margins(geometry[name], library[name].fps, max_speed=np.inf)
     worst = np.nanmin(margins)
-    assert worst > (-COM_SLACK if name in STANDING else -MAX_GROUND_COM_DEFICIT)
+    assert worst > (-COM_SLACK if name in STANDING else MIN_GROUND_MARGIN)
 
 
 @pytest.mark.parametrize("name", STANDING)
@@ -113,6 +114,17 @@ def test_weight_shifts_keep_the_zmp_over_the_feet(library, geometry, name):
     """
     margins = quality.zmp_margins(geometry[name], library[name].fps)
     assert np.nanmin(margins) > MIN_ZMP_MARGIN
+
+
+@pytest.mark.parametrize("name", ("lie_down", "get_up"))
+def test_seat_lands_and_lifts_with_the_zmp_over_the_feet(library, geometry, name):
+    """In every frame where the feet alone carry a ground skill, the ZMP is inside them.
+
+    Sitting 18 cm behind the ankles, the seat lifted with the ZMP 6 cm behind the heels:
+    no controller can do that without tipping back onto the seat.
+    """
+    margins = quality.zmp_margins(geometry[name], library[name].fps)
+    assert np.nanmin(margins) > MIN_GROUND_MARGIN
 
 
 def test_zmp_of_a_constant_acceleration_leads_the_com():

@@ -35,6 +35,11 @@ def state_of(ref: ReferenceFrame) -> tuple[np.ndarray, np.ndarray]:
     return qpos.astype(np.float64), qvel.astype(np.float64)
 
 
+def last_frame(skill: str) -> int:
+    """Index of a built-in skill's last frame (clip lengths change when it is re-authored)."""
+    return builtin_setup()[1].library[skill].num_frames - 1
+
+
 def frame_state(
     skill: str, frame: int, yaw: float = 0.0, xy=(0.0, 0.0), still: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:

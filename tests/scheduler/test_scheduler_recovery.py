@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
-from scheduler_helpers import Clock, frame_state, make_scheduler
+from scheduler_helpers import Clock, frame_state, last_frame, make_scheduler
 
 PLANNERS = ["graph", "nn"]
-LYING = ("lie_down", 475)
+LYING = ("lie_down", last_frame("lie_down"))
 
 
 def _fallen(planner: str, skill: str = "walk"):
@@ -77,9 +77,10 @@ def test_nn_recovery_is_two_stage_through_get_up():
     _run_until(c, "recovery_started", 200, lying)
     assert c.of("two_stage")
     first = c.of("path_installed")[-1]
-    assert first["target"] == "get_up[0:95]" and s.snapshot()["stage_target"] is None
-    assert s.mode == "recovering"
+    assert first["target"] == "get_up[0:127]" and s.mode == "recovering"
     _run_until(c, "recovered", 1500)
+    assert c.of("stage_reached")[0]["target"] == "get_up[0:127]"
+    assert s.snapshot()["stage_target"] is None
     installs = c.of("path_installed")
     assert [e["trigger"] for e in installs][1] == "recovery_stage2"
     assert installs[1]["target"] == "walk[0:130]" and installs[1]["segments"][0][0] == "get_up"
@@ -92,13 +93,13 @@ def test_standing_robot_under_a_lying_reference(planner):
     c = Clock(s)
     c.run(2)
     s.command("lie_down")
-    c.run(480)  # to lie_down's held last frame
+    c.run(last_frame("lie_down") + 5)  # to lie_down's held last frame
     c.events.clear()
     standing = frame_state("stand", 0, still=True)
     _run_until(c, "recovery_started", 200, standing)
     assert c.of("estop")[0]["reason"] == "tracking_diverged"
     path = c.of("path_installed")[-1]
-    assert path["target"] == "lie_down[0:96]" and path["segments"][-1][0] == "lie_down"
+    assert path["target"] == "lie_down[0:134]" and path["segments"][-1][0] == "lie_down"
     assert path["entry"]["distance"] < s.cfg.A  # a standing entry, not a lying one
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scheduler_helpers import Clock, builtin_setup, frame_state, make_scheduler
+from scheduler_helpers import Clock, builtin_setup, frame_state, last_frame, make_scheduler
 from scipy.spatial.distance import cdist
 
 from switch_app.scheduler import SchedulerCfg
@@ -35,7 +35,7 @@ def test_a_lying_robot_never_enters_at_a_standing_frame():
     c.run(2)
     s.command("walk")
     c.run(5)
-    qpos, qvel = frame_state("lie_down", 475, still=True)
+    qpos, qvel = frame_state("lie_down", last_frame("lie_down"), still=True)
     qpos[7 + 15 :] += 0.5  # arms and wrists off: no frame within A, walk[0] at 22.8
     for _ in range(200):
         c.tick((qpos, qvel))
