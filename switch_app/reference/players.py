@@ -133,6 +133,11 @@ class TrajectoryPlayer:
         for e in range(self.num_envs):
             self._refresh(e)
 
+    @property
+    def frames(self) -> np.ndarray:
+        """(N,) global frame id each env's reference shows now (a copy)."""
+        return self._frames.copy()
+
     def current(self) -> ReferenceFrame:
         """Return the aligned targets of every env's current step."""
         ref = self.table.gather(self._frames, self._kappa)

@@ -42,8 +42,53 @@ def truncate_log(path: Path, iteration: int) -> list[dict]:
     return read_log(path)
 
 
+def append_row(path: Path, row: dict, new: bool) -> None:
+    """Append one row to the CSV log, or start a fresh file with it when ``new``.
+
+    A row with columns the file's header lacks (a resumed run that logs more) widens the
+    header first, old rows left blank there, by an atomic rewrite; without that the csv
+    writer would drop the new columns for the rest of the run.
+    """
+    fields = list(row)
+    if not new and path.exists():
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            old = list(reader.fieldnames or [])
+            extra = [k for k in row if k not in old]
+            rows = list(reader) if extra else []
+        if extra:
+            tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=old + extra, restval="")
+                w.writeheader()
+                w.writerows(rows)
+            tmp.replace(path)
+        fields = old + extra
+    with open(path, "w" if new else "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore", restval="")
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
+def smooth(values: list[float], window: int) -> np.ndarray:
+    """Trailing moving average over ``window`` rows, NaNs skipped (per-iteration counts)."""
+    v = np.asarray(values, dtype=float)
+    ok = ~np.isnan(v)
+    c = np.cumsum(np.where(ok, v, 0.0))
+    n = np.cumsum(ok)
+    lo = np.maximum(np.arange(len(v)) - window, -1)
+    tot = c - np.where(lo >= 0, c[np.maximum(lo, 0)], 0.0)
+    cnt = n - np.where(lo >= 0, n[np.maximum(lo, 0)], 0)
+    return np.where(cnt > 0, tot / np.maximum(cnt, 1), np.nan)
+
+
+SKILL_FALLS_PREFIX = "falls_per_min/"
+"""Log columns of failures per minute of reference time spent in each skill."""
+
+
 def plot_training_curves(rows: list[dict], path: Path) -> Path:
-    """Write a 2 x 3 PNG of the main curves against env steps; atomic replace."""
+    """Write a 2 x 4 PNG of the main curves against env steps; atomic replace."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,11 +102,18 @@ def plot_training_curves(rows: list[dict], path: Path) -> Path:
         "losses": ["loss/value", "loss/surrogate"],
         "curricula": [k for k in rows[-1] if k.startswith("curriculum/")],
         "PPO": ["approx_kl", "clip_fraction", "explained_variance"],
+        "failures per min of each skill (50-iteration mean)": [
+            k for k in rows[-1] if k.startswith(SKILL_FALLS_PREFIX)
+        ],
+        "throughput (steps/s)": ["steps_per_s"],
     }
-    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5))
+    fig, axes = plt.subplots(2, 4, figsize=(17, 6.5))
     for ax, (title, keys) in zip(axes.flat, panels.items(), strict=True):
         for k in keys:
-            ax.plot(x, [r.get(k, math.nan) for r in rows], label=k.split("/")[-1])
+            y = [r.get(k, math.nan) for r in rows]
+            if k.startswith(SKILL_FALLS_PREFIX):
+                y = smooth(y, 50)
+            ax.plot(x, y, label=k.split("/")[-1])
         ax.set_title(title)
         ax.set_xlabel("env steps")
         if len(keys) > 1:

@@ -14,7 +14,6 @@ policy), ``config.json``, ``metadata.json``, ``train_log.csv``, ``training_curve
 from __future__ import annotations
 
 import contextlib
-import csv
 import io
 import json
 import math
@@ -37,7 +36,12 @@ from switch_app.sim.env import TrackingEnv
 from switch_app.train import checkpoint as ckpt_io
 from switch_app.train.config import PpoCfg, TrainConfig, to_primitive
 from switch_app.train.curriculum import curriculum_values
-from switch_app.train.logs import plot_training_curves, truncate_log
+from switch_app.train.logs import (
+    SKILL_FALLS_PREFIX,
+    append_row,
+    plot_training_curves,
+    truncate_log,
+)
 from switch_app.train.sampling import AdaptiveTrajectorySampler
 from switch_app.train.vecenv import TrackingVecEnv, mirror_augment
 
@@ -136,6 +140,11 @@ class Runner:
                 norm.until = cfg.ppo.normalizer_samples  # rsl_rl stops updating past this count
         self.metadata = self._metadata(library, graph_hash)
         self.history: list[dict] = []
+        self._table = table
+        self._skill_steps = np.zeros(len(library.skill_names))
+        """Env steps whose reference showed each skill, this iteration."""
+        self._skill_fails = np.zeros(len(library.skill_names))
+        """Failed episodes by the skill their reference showed when they failed."""
 
     def _metadata(self, library: MotionLibrary, graph_hash: str) -> dict:
         env = self.env.env
@@ -258,6 +267,8 @@ class Runner:
                 alg.process_env_step(obs, rewards, dones, extras)
                 stats.add(rewards, dones, extras, act_s=t1 - t0, env_s=t2 - t1)
                 self._record_failures(extras["episodes"])
+                skills = self._table.skill_of[self.player.frames]
+                self._skill_steps += np.bincount(skills, minlength=len(self._skill_steps))
             alg.compute_returns(obs)
         return obs, stats
 
@@ -265,6 +276,16 @@ class Runner:
         for _, failed, traj, step in episodes:
             if failed and traj is not None:
                 self.sampler.record_failure(traj, step)
+                frame = traj.frames[min(int(step), len(traj.frames) - 1)]
+                self._skill_fails[self._table.skill_of[frame]] += 1
+
+    def _skill_columns(self) -> dict[str, float]:
+        """Failures per minute of reference time in each skill this iteration; resets them."""
+        minutes = self._skill_steps * self.cfg.env.dt / 60.0
+        rate = np.where(minutes > 0, self._skill_fails / np.maximum(minutes, 1e-9), np.nan)
+        self._skill_steps[:], self._skill_fails[:] = 0.0, 0.0
+        names = self._table.library.skill_names
+        return {f"{SKILL_FALLS_PREFIX}{n}": float(r) for n, r in zip(names, rate, strict=True)}
 
     def _row(self, stats, losses, shift, ev, collect_s, update_s) -> dict:
         """Build one CSV row: progress, episodes, rewards, errors, curricula, PPO diagnostics."""
@@ -278,6 +299,7 @@ class Runner:
         row.update({f"curriculum/{k}": v for k, v in self.curriculum.items()})
         row.update({f"loss/{k}": float(v) for k, v in losses.items()})
         row.update(shift)
+        row.update(self._skill_columns())
         row["explained_variance"] = ev
         row["learning_rate"] = float(self.alg.learning_rate)
         row["action_std"] = float(self.alg.get_policy().output_std.mean())
@@ -294,12 +316,7 @@ class Runner:
     def _log(self, row: dict) -> None:
         self.history.append(row)
         path = self.out_dir / LOG_FILE
-        new = not path.exists() or self.iteration == 1
-        with open(path, "w" if new else "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(row), extrasaction="ignore", restval="")
-            if new:
-                w.writeheader()
-            w.writerow(row)
+        append_row(path, row, new=not path.exists() or self.iteration == 1)
         if self.iteration % max(1, self.cfg.plot_every) == 0:
             plot_training_curves(self.history, self.out_dir / CURVE_FILE)
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import math
 
+import numpy as np
 import pytest
 import torch
 from conftest import make_synthetic_clip
@@ -64,8 +66,12 @@ def test_two_iterations_change_parameters_and_log(trained):
         "explained_variance",
         "loss/value",
         "steps_per_s",
+        "falls_per_min/a",
+        "falls_per_min/b",
     ):
         assert key in rows[0]
+    rates = [float(r[f"falls_per_min/{k}"]) for r in rows for k in "ab" if r[f"falls_per_min/{k}"]]
+    assert rates and all(v >= 0.0 for v in rates)
     assert (out / "training_curve.png").stat().st_size > 0
 
 
@@ -142,6 +148,26 @@ def test_onnx_export_matches_the_actor(trained, tmp_path):
         z = actor(TensorDict({"actor": torch.from_numpy(x)}, batch_size=[3])).numpy()
     np.testing.assert_allclose(y, z, atol=1e-4)
     assert (tmp_path / "metadata.json").exists()
+
+
+def test_append_row_widens_the_header_for_new_columns(tmp_path):
+    """A resumed run that logs more columns keeps them (csv's writer would drop them)."""
+    from switch_app.train.logs import append_row, read_log
+
+    log = tmp_path / "log.csv"
+    append_row(log, {"iteration": 1, "a": 0.5}, new=True)
+    append_row(log, {"iteration": 2, "a": 0.25, "b": 3.0}, new=False)
+    append_row(log, {"iteration": 3, "a": 0.0}, new=False)
+    rows = read_log(log)
+    assert [r["iteration"] for r in rows] == [1.0, 2.0, 3.0]
+    assert rows[1]["b"] == 3.0 and math.isnan(rows[0]["b"]) and math.isnan(rows[2]["b"])
+
+
+def test_smooth_is_a_trailing_mean_that_skips_nans():
+    from switch_app.train.logs import smooth
+
+    out = smooth([1.0, math.nan, 3.0, 5.0], window=2)
+    np.testing.assert_allclose(out, [1.0, 1.0, 3.0, 4.0])
 
 
 def test_truncate_log_drops_rows_past_the_checkpoint(tmp_path):
