@@ -3,8 +3,8 @@
 Builds the built-in library (keyframes + IK, deterministic) and prints, per skill: duration,
 build time, largest stance-foot slide, deepest foot and body penetration, largest floor gap,
 joint-limit excess, largest joint acceleration, smallest COM margin over the support (in
-static standing frames, and in all standing frames), the smallest inverted-pendulum ZMP
-margin over the standing frames, and the distance of the first/last
+static standing frames, and in all standing frames), the smallest ZMP margin (MuJoCo
+inverse dynamics) over the standing frames, and the distance of the first/last
 frame to the default standing pose. The figures come from ``switch_app.motion.quality``, the
 functions the tests use. With ``--render DIR`` it writes one filmstrip per skill (side and
 front view of the collision capsules, matplotlib; no OpenGL needed)::

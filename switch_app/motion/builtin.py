@@ -8,7 +8,7 @@ walk, kick, kungfu and dance start and end in ``g1.default_qpos()`` (walk ends 0
 further forward); lie_down starts there and ends lying on the back, legs straight; get_up
 starts from lie_down's last frame and ends standing. The two ground skills land and lift
 the seat in a crouch (knees fully bent, torso and arms forward) with the COM over the feet,
-so the feet alone carry the body only while they can (COM and inverted-pendulum ZMP about
+so the feet alone carry the body only while they can (COM and ZMP about
 5 cm inside the heel edge); the seat carries the leaning back and sitting up. ``foot
 contact`` labels are geometric (lowest foot point within 1.5 cm of the floor). Building is
 deterministic; the result is cached in memory only.

@@ -24,8 +24,6 @@ STATIC_COM_SPEED = 0.1
 """A standing frame is static when the COM speed is below this around it, m/s."""
 STATIC_WINDOW = 5
 """Half-width of the window the COM speed must stay slow in, frames (0.1 s at 50 fps)."""
-GRAVITY = 9.81
-"""m/s^2, for the inverted-pendulum ZMP."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +44,8 @@ class ClipGeometry:
     """Radius of the foot capsules, m."""
     com: np.ndarray
     """(T, 3) whole-body centre of mass, m."""
+    zmp: np.ndarray
+    """(T, 2) zero-moment point the motion asks of the floor (inverse dynamics), m."""
 
 
 def _geom_ids(model: mujoco.MjModel, pattern: str) -> np.ndarray:
@@ -95,6 +95,7 @@ def clip_geometry(clip: MotionClip, model: mujoco.MjModel | None = None) -> Clip
         foot_points_xy=pts,
         foot_radius=float(model.geom_size[feet[0][0], 0]),
         com=com,
+        zmp=zmp_inverse_dynamics(qpos, clip.fps, model, data),
     )
 
 
@@ -184,26 +185,50 @@ def com_margins(geom: ClipGeometry, fps: float, max_speed: float = STATIC_COM_SP
     return out
 
 
-def zmp_xy(com: np.ndarray, fps: float) -> np.ndarray:
-    """Return the (T, 2) zero-moment point of the linear inverted pendulum over a COM path.
+def zmp_inverse_dynamics(
+    qpos: np.ndarray, fps: float, model: mujoco.MjModel, data: mujoco.MjData | None = None
+) -> np.ndarray:
+    """Return the (T, 2) zero-moment point a clip asks of the floor (MuJoCo inverse dynamics).
 
-    ``p = c_xy - c_z / g * c''_xy`` with the acceleration from central differences of the
-    (T, 3) COM at ``fps``; the body's angular momentum is ignored. Where the ZMP leaves the
-    support, the feet cannot produce the COM's acceleration and the robot tips over an edge.
+    Gravity, accelerations and angular momentum of the whole body are included. Velocities
+    and accelerations are central differences of ``qpos`` (T, nq) at ``fps``.
+    ``mj_inverse`` gives the wrench the free root needs, which only contacts can supply: a
+    force F (world) and a torque (root body frame) at the root. The ZMP is the floor point
+    about which that wrench has no horizontal moment. Where it leaves the support, the feet
+    cannot produce the motion however well the joints track it.
     """
-    acc = np.gradient(np.gradient(com, 1.0 / fps, axis=0), 1.0 / fps, axis=0)
-    return com[:, :2] - com[:, 2:3] / GRAVITY * acc[:, :2]
+    data = data or mujoco.MjData(model)
+    t, dt = len(qpos), 1.0 / fps
+    fwd = np.zeros((t, model.nv))
+    for i in range(t - 1):
+        mujoco.mj_differentiatePos(model, fwd[i], dt, qpos[i], qpos[i + 1])
+    vel = fwd.copy()
+    if t > 2:
+        vel[1:-1] = 0.5 * (fwd[:-2] + fwd[1:-1])
+    vel[-1] = fwd[-2] if t > 1 else 0.0
+    acc = np.gradient(vel, dt, axis=0) if t > 1 else np.zeros_like(vel)
+    out = np.zeros((t, 2))
+    for i in range(t):
+        data.qpos[:], data.qvel[:], data.qacc[:] = qpos[i], vel[i], acc[i]
+        mujoco.mj_inverse(model, data)
+        force = data.qfrc_inverse[:3]
+        torque = data.xmat[1].reshape(3, 3) @ data.qfrc_inverse[3:6]
+        r = data.xpos[1]
+        out[i, 0] = r[0] - (torque[1] + r[2] * force[0]) / force[2]
+        out[i, 1] = r[1] - (r[2] * force[1] - torque[0]) / force[2]
+    return out
 
 
 def zmp_margins(geom: ClipGeometry, fps: float) -> np.ndarray:
     """Return (T,) ZMP support margins in standing frames (feet alone carry the body), m.
 
-    Standing as in :func:`com_margins`; NaN elsewhere. Negative: the motion asks the feet
-    for a moment they cannot give, however well the joints track it.
+    Standing as in :func:`com_margins`; NaN elsewhere. The ZMP is ``geom.zmp``
+    (:func:`zmp_inverse_dynamics`). Negative: the motion asks the feet for a moment they
+    cannot give, however well the joints track it.
     """
     contact = geom.foot_lowest_z < CONTACT_HEIGHT
     standing = contact.any(axis=1) & (geom.nonfoot_lowest_z > 0.02)
-    zmp = zmp_xy(geom.com, fps)
+    zmp = geom.zmp
     out = np.full(len(contact), np.nan)
     for t in np.flatnonzero(standing):
         pts = geom.foot_points_xy[t, contact[t]].reshape(-1, 2)
@@ -233,7 +258,7 @@ class SkillQuality:
     min_standing_com_margin_cm: float
     """Smallest COM margin over all standing frames, moving or not (negative: COM outside)."""
     min_zmp_margin_cm: float
-    """Smallest inverted-pendulum ZMP margin over standing frames (negative: tips over)."""
+    """Smallest ZMP margin (inverse dynamics) over standing frames (negative: tips over)."""
     start_pose_dist: float
     """pose_distance of the first frame to the default standing pose."""
     end_pose_dist: float

@@ -18,7 +18,7 @@ MAX_FLOOR_GAP = 0.02  # m, the lowest robot geom above the floor (something alwa
 MAX_JOINT_ACCEL = 50.0  # rad/s^2, second finite difference at 50 fps
 COM_SLACK = 0.01  # m, the support hull is grown by this much
 MIN_GROUND_MARGIN = 0.04  # m, COM and ZMP inside the feet while they alone carry a ground skill
-MIN_ZMP_MARGIN = 0.01  # m, inverted-pendulum ZMP inside the standing feet's support
+MIN_ZMP_MARGIN = 0.01  # m, ZMP (inverse dynamics) inside the standing feet's support
 POSE_TOL = 0.02  # rad (or m): first/last frames vs the default standing pose
 STANDING = ("stand", "walk", "kick", "kungfu", "dance")
 
@@ -107,7 +107,7 @@ def test_com_stays_near_the_support_while_standing(library, geometry, name):
 
 @pytest.mark.parametrize("name", STANDING)
 def test_weight_shifts_keep_the_zmp_over_the_feet(library, geometry, name):
-    """The feet can produce every standing skill's COM acceleration (inverted pendulum).
+    """The feet can produce every standing skill's motion (the ZMP of its inverse dynamics).
 
     Before the shifts were timed from their length, walk asked for a ZMP 17 cm outside the
     support and the robot tipped over the stance foot's edge at the end of each shift.
@@ -127,12 +127,26 @@ def test_seat_lands_and_lifts_with_the_zmp_over_the_feet(library, geometry, name
     assert np.nanmin(margins) > MIN_GROUND_MARGIN
 
 
-def test_zmp_of_a_constant_acceleration_leads_the_com():
-    t = np.arange(50) / 50.0
-    com = np.stack([0.5 * 2.0 * t**2, np.zeros_like(t), np.full_like(t, 0.7)], axis=1)
-    zmp = quality.zmp_xy(com, 50.0)
-    np.testing.assert_allclose(zmp[2:-2, 0] - com[2:-2, 0], -0.7 / quality.GRAVITY * 2.0)
-    np.testing.assert_allclose(zmp[:, 1], 0.0)
+def test_zmp_of_a_translating_rigid_body_leads_its_com_by_the_pendulum_term():
+    """Still: the ZMP is the COM's projection. Sliding rigidly with horizontal acceleration
+    a (no rotation, so no change of angular momentum): it is c - c_z a / g, exactly."""
+    model = g1.load_model(copy=False)
+    t = np.arange(20) / 50.0
+    qpos = np.tile(g1.default_qpos(), (len(t), 1))
+    still = quality.zmp_inverse_dynamics(qpos, 50.0, model)
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos[0]
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    com = data.subtree_com[0].copy()
+    np.testing.assert_allclose(still, np.tile(com[:2], (len(t), 1)), atol=1e-9)
+    a = 2.0
+    qpos[:, 0] += 0.5 * a * t**2
+    moving = quality.zmp_inverse_dynamics(qpos, 50.0, model)
+    g = -model.opt.gravity[2]
+    lead = moving[2:-2, 0] - (com[0] + 0.5 * a * t[2:-2] ** 2)
+    np.testing.assert_allclose(lead, -com[2] * a / g, atol=1e-6)
+    np.testing.assert_allclose(moving[2:-2, 1], com[1], atol=1e-9)
 
 
 @pytest.mark.parametrize("name", STANDING)
