@@ -50,6 +50,8 @@ def gather_candidates(
 ) -> Candidates:
     """Return top-k eligible frames for features x (D,), plus the tracked frame and T's nearest.
 
+    T's nearest frame is the nearest by ``weights``, the distance every candidate is judged by.
+
     Args:
         index: entry index over the graph's frame features (F, D).
         x: robot state features (D,).
@@ -71,8 +73,8 @@ def gather_candidates(
         nodes, dist = nodes[keep][:k], dist[keep][:k]
     t_nodes = target.nodes if eligible is None else target.nodes[eligible[target.nodes]]
     extra = []
-    if len(t_nodes):
-        t_dist = np.abs(feats[t_nodes] - x32).sum(axis=1, dtype=np.float64)
+    if len(t_nodes):  # T's nearest by the same distance the candidates are judged by
+        t_dist = feature_distance(feats[t_nodes], x32, weights)
         extra.append(int(t_nodes[int(np.argmin(t_dist))]))
     if current >= 0 and (eligible is None or eligible[current]):
         extra.append(int(current))

@@ -54,3 +54,18 @@ def test_gather_adds_the_tracked_frame_and_the_nearest_target_frame():
         index, np.array([0.2]), 2, current=1, target=TargetSet(np.array([0]), "t")
     )
     np.testing.assert_array_equal(c.nodes, [0, 1])
+
+
+def test_gather_picks_the_targets_nearest_frame_by_the_weighted_distance():
+    """T's nearest frame is chosen by the distance the candidates are judged by.
+
+    Pins an inconsistency: it was chosen by plain d, so with velocity down-weighted the
+    frame that is nearest by the entry check's own measure could be missing.
+    """
+    # 2-D features (position, velocity): frame 0 is far off; T = {1, 2}.
+    feats = np.array([[50.0, 0.0], [0.0, 3.0], [2.0, 0.0]], np.float32)
+    x, w, t = np.array([0.0, 0.0]), np.array([1.0, 0.1]), TargetSet(np.array([1, 2]), "t")
+    c = gather_candidates(EntryIndex(feats), x, 1, current=-1, target=t, weights=w)
+    # By plain d frame 2 (2.0) beats frame 1 (3.0); weighted, frame 1 (0.3) beats 2 (2.0).
+    assert 1 in c.nodes.tolist()
+    np.testing.assert_allclose(c.distance[c.nodes.tolist().index(1)], 0.3, rtol=1e-6)
