@@ -4,7 +4,8 @@ Builds the built-in library (keyframes + IK, deterministic) and prints, per skil
 build time, largest stance-foot slide, deepest foot and body penetration, largest floor gap,
 joint-limit excess, largest joint acceleration, smallest COM margin over the support (in
 static standing frames, and in all standing frames), the smallest ZMP margin (MuJoCo
-inverse dynamics) over the standing frames, and the distance of the first/last
+inverse dynamics) over the standing frames, the smallest whole-body COM margin over all
+floor contacts while sitting with the back off the floor, and the distance of the first/last
 frame to the default standing pose. The figures come from ``switch_app.motion.quality``, the
 functions the tests use. With ``--render DIR`` it writes one filmstrip per skill (side and
 front view of the collision capsules, matplotlib; no OpenGL needed)::
@@ -43,6 +44,7 @@ COLUMNS = (
     ("static_frames", "static", "{:d}"),
     ("min_standing_com_margin_cm", "COM all cm", "{:.2f}"),
     ("min_zmp_margin_cm", "ZMP cm", "{:.2f}"),
+    ("min_seated_support_margin_cm", "seated cm", "{:.2f}"),
     ("start_pose_dist", "start", "{:.3f}"),
     ("end_pose_dist", "end", "{:.3f}"),
 )

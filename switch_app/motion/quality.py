@@ -24,6 +24,10 @@ STATIC_COM_SPEED = 0.1
 """A standing frame is static when the COM speed is below this around it, m/s."""
 STATIC_WINDOW = 5
 """Half-width of the window the COM speed must stay slow in, frames (0.1 s at 50 fps)."""
+TOUCH_HEIGHT = 0.015
+"""A collision geom touches the floor (for the seated support) below this height, m."""
+BACK_OFF = 0.02
+"""The back is off the floor when its (torso, head) geoms' lowest point is above this, m."""
 
 
 @dataclass(frozen=True)
@@ -185,6 +189,59 @@ def com_margins(geom: ClipGeometry, fps: float, max_speed: float = STATIC_COM_SP
     return out
 
 
+def seated_support_margins(
+    qpos: np.ndarray, model: mujoco.MjModel | None = None
+) -> np.ndarray:
+    """Return (T,) whole-body COM margins over everything on the floor while sitting, NaN else, m.
+
+    A frame counts when the back (torso and head geoms) is off the floor (above BACK_OFF)
+    and a geom other than the feet touches it (seat, hands...; below TOUCH_HEIGHT): sitting,
+    sitting up, or leaning from the seat onto the feet. The support is the hull of the
+    touching geoms' contact points (each geom's lowest point, and for a lying capsule both
+    ends of its bottom line), seat, feet and hands together. This generalises
+    :func:`com_margins` to every contact: with the COM behind the hull, gravity rolls the
+    body back whatever the joints do (a hip that lifts the torso lifts the legs instead,
+    a unilateral contact cannot pull). Negative: the pose cannot be held statically.
+    """
+    model = model or g1.load_model(copy=False)
+    cfg = g1.robot_cfg()
+    coll = _geom_ids(model, cfg.collision_geoms)
+    back = _geom_ids(model, "^(torso|head)_collision$")
+    feet = np.concatenate(
+        [_geom_ids(model, cfg.left_foot_geoms), _geom_ids(model, cfg.right_foot_geoms)]
+    )
+    rest = np.setdiff1d(coll, np.concatenate([back, feet]))
+    caps = model.geom_type[coll] == mujoco.mjtGeom.mjGEOM_CAPSULE
+    data = mujoco.MjData(model)
+    out = np.full(len(qpos), np.nan)
+    for t, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        if lowest_points(model, data, back)[:, 2].min() <= BACK_OFF:
+            continue
+        if lowest_points(model, data, rest)[:, 2].min() >= TOUCH_HEIGHT:
+            continue
+        mujoco.mj_comPos(model, data)
+        low = lowest_points(model, data, coll)
+        ends = _capsule_ends(model, data, coll[caps])
+        ends[:, 2] -= np.tile(model.geom_size[coll[caps], 0], 2)
+        pts = np.concatenate([low, ends])
+        pts = pts[pts[:, 2] < TOUCH_HEIGHT, :2]
+        out[t] = _hull_margin(data.subtree_com[0, :2], pts)
+    return out
+
+
+def _hull_margin(point_xy: np.ndarray, pts: np.ndarray) -> float:
+    """Return :func:`support_margin` of a point, for a support that may be a line or a point."""
+    try:
+        return support_margin(point_xy, pts)
+    except Exception:  # degenerate (collinear) support: distance to the segment, negated
+        a, b = pts.min(axis=0), pts.max(axis=0)
+        d = b - a
+        s = np.clip(np.dot(point_xy - a, d) / max(np.dot(d, d), 1e-12), 0.0, 1.0)
+        return -float(np.linalg.norm(point_xy - (a + s * d)))
+
+
 def zmp_inverse_dynamics(
     qpos: np.ndarray, fps: float, model: mujoco.MjModel, data: mujoco.MjData | None = None
 ) -> np.ndarray:
@@ -259,6 +316,9 @@ class SkillQuality:
     """Smallest COM margin over all standing frames, moving or not (negative: COM outside)."""
     min_zmp_margin_cm: float
     """Smallest ZMP margin (inverse dynamics) over standing frames (negative: tips over)."""
+    min_seated_support_margin_cm: float
+    """Smallest whole-body COM margin over all floor contacts while the back is off the floor
+    and something besides the feet touches (:func:`seated_support_margins`; NaN if never)."""
     start_pose_dist: float
     """pose_distance of the first frame to the default standing pose."""
     end_pose_dist: float
@@ -278,6 +338,7 @@ def skill_quality(clip: MotionClip, model: mujoco.MjModel | None = None) -> Skil
     static = ~np.isnan(margins)
     standing = com_margins(geom, clip.fps, max_speed=np.inf)
     ref, qpos = g1.default_qpos(), clip.qpos()
+    seated = seated_support_margins(qpos, model)
     return SkillQuality(
         name=clip.name,
         duration_s=clip.duration,
@@ -291,6 +352,9 @@ def skill_quality(clip: MotionClip, model: mujoco.MjModel | None = None) -> Skil
         static_frames=int(static.sum()),
         min_standing_com_margin_cm=100 * float(np.nanmin(standing)),
         min_zmp_margin_cm=100 * float(np.nanmin(zmp_margins(geom, clip.fps))),
+        min_seated_support_margin_cm=(
+            100 * float(np.nanmin(seated)) if (~np.isnan(seated)).any() else float("nan")
+        ),
         start_pose_dist=pose_distance(qpos[0], ref),
         end_pose_dist=pose_distance(qpos[-1], ref),
     )

@@ -127,6 +127,43 @@ def test_seat_lands_and_lifts_with_the_zmp_over_the_feet(library, geometry, name
     assert np.nanmin(margins) > MIN_GROUND_MARGIN
 
 
+MIN_SEATED_MARGIN = -0.01  # m, whole-body COM inside everything touching (hull grown 1 cm)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(
+            n,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="the torso rises (lowers) with the knees up: 4.8 cm behind the support,"
+                " the legs lift off in physics; the straight-leg re-authoring is not done yet",
+            ),
+        )
+        for n in ("lie_down", "get_up")
+    ],
+)
+def test_sitting_with_the_back_up_is_statically_supported(library, name):
+    """While the back is off the floor and the seat (or hands) touches, the whole-body COM is
+    over the hull of every touching geom: seat, feet and hands.
+
+    get_up sat up with the knees bent: the legs (15 N m about the hips) could not hold down
+    against the upper body (41 N m), and in physics the feet rose instead of the torso.
+    """
+    margins = quality.seated_support_margins(library[name].qpos(), g1.load_model(copy=False))
+    assert (~np.isnan(margins)).sum() >= 25
+    assert np.nanmin(margins) > MIN_SEATED_MARGIN
+
+
+def test_seated_support_margin_sees_the_sit_pose():
+    """The sitting pose itself (feet planted, seat down) is supported; lying is not counted."""
+    lie = build_builtin_library()["lie_down"].qpos()
+    margins = quality.seated_support_margins(lie, g1.load_model(copy=False))
+    assert np.isnan(margins[-1])  # lying: the back is on the floor
+    assert np.nanmax(margins) > 0.05  # sitting, knees up, feet flat: well inside
+
+
 def test_zmp_of_a_translating_rigid_body_leads_its_com_by_the_pendulum_term():
     """Still: the ZMP is the COM's projection. Sliding rigidly with horizontal acceleration
     a (no rotation, so no change of angular momentum): it is c - c_z a / g, exactly."""
