@@ -436,8 +436,94 @@ def lie_down() -> MotionClip:
     return clip_from_timeline("lie_down", _lie_down_timeline()[0], FPS, tags=("ground",))
 
 
+SIT_UP_TIME = 2.2
+"""Duration of get_up's straight-legged sit-up from lying to sitting, s."""
+KNEE_TIME = (0.3, 0.85, 0.25)
+"""Heel lift, draw-in and plant durations of each leg's knee-up, s."""
+KNEE_UP_LEAN = 0.3
+"""Waist pitch leaning the torso forward while the knees come up, rad."""
+KNEE_UP_ROLL = 0.3
+"""Waist roll toward the planted leg while the other knee comes up, rad: with one heel
+lifted, seat and planted heel carry the body, and the roll moves the COM over them."""
+REACH = (-0.5, 0.2, 0.0, 1.5)
+"""Shoulder pitch/roll/yaw and elbow of the arms reaching along the thighs to the knees."""
+ROLL_TIME = 0.6
+"""Duration of the waist roll over to the other planted foot between the knees, s."""
+
+
+def _sit_up(tl: Timeline, q0: np.ndarray, sit: dict[str, np.ndarray]) -> None:
+    """From lying with straight legs, reach forward and sit up, legs still straight.
+
+    The straight legs are the counterweight: the hips lift the upper body (15 kg, about
+    41 N m at the start with the arms along it) against the legs (40 N m straight, only
+    15 N m with the knees up, where the legs lift off instead); the arms reaching forward
+    take some of the upper body's moment off and keep the COM over the seat and legs. The
+    pelvis ends where the sitting pose has it, so the bent legs' feet land on its feet.
+    """
+    knees = arms(arms(tl.value("joints"), "l", *REACH), "r", *REACH)
+    tl.move(0.5, joints=knees)
+    tl.move(
+        0.6, floor=floor(seat=100.0, lfoot=100.0, rfoot=100.0), w_pelvis=SEATED_W, advance=False
+    )
+    names = g1.robot_cfg().joint_names
+    legs = [i for i, n in enumerate(names) if "hip" in n or "knee" in n or "ankle" in n]
+    up = sit["joints"].copy()
+    up[legs] = _straight_joints(q0, -1.0)[legs]
+    # Lean forward and toward the left leg: the right knee comes up first.
+    up = posture(up, waist_pitch=KNEE_UP_LEAN, waist_roll=-KNEE_UP_ROLL)
+    # The (weightless) COM target goes to the sitting pose's, for get_up to fade in from.
+    tl.move(SIT_UP_TIME, joints=up, pelvis=sit["pelvis"], com=sit["com"])
+    tl.retarget("pelvis", pelvis_pose(tl.probe()))
+
+
+def _arm_joints(q: np.ndarray) -> dict[str, float]:
+    """Return the arm joints of a posture by name (for :func:`posture`)."""
+    names = g1.robot_cfg().joint_names
+    return {
+        n[: -len("_joint")]: float(q[i])
+        for i, n in enumerate(names)
+        if "shoulder" in n or "elbow" in n or "wrist" in n
+    }
+
+
+def _knees_up(tl: Timeline, sit: dict[str, np.ndarray]) -> None:
+    """From sitting with straight legs, draw the knees up one leg at a time: the sitting pose.
+
+    Each foot lifts (the knee starting to bend), comes in and plants where the sitting pose
+    has it while the other heel stays down: seat and one heel carry the body, the torso
+    leaning forward and over the planted leg, so the COM stays over that support (with both
+    feet lifted the seat alone would have to balance it). A firmer leg posture keeps the
+    lifted leg's free dofs in place, as in lie_down's leg extension.
+    """
+    lift = np.array([0.0, 0.0, FOOT_RAISE, 0.0, 0.0, 0.0])
+    names = g1.robot_cfg().joint_names
+    t_up, t_in, t_down = KNEE_TIME
+    tl.move(0.2, w_post=LYING_POSTURE_W, advance=False)
+    for side, other in (("r", "l"), ("l", "r")):
+        s = "right" if side == "r" else "left"
+        leg = [
+            i
+            for i, n in enumerate(names)
+            if n.startswith(s) and ("hip" in n or "knee" in n or "ankle" in n)
+        ]
+        tl.move(0.1, floor=floor(seat=100.0, **{f"{other}foot": 100.0}), advance=False)
+        if side == "l":  # lean over to the planted right foot, both feet down
+            tl.move(ROLL_TIME, joints=posture(tl.value("joints"), waist_roll=KNEE_UP_ROLL))
+        start = tl.value("joints")
+        bent = start.copy()
+        bent[leg] = sit["joints"][leg]
+        start[leg] += 0.25 * (bent[leg] - start[leg])
+        tl.move(t_up, joints=start, **{f"{side}foot": tl.value(f"{side}foot") + lift})
+        tl.move(t_in, joints=bent, **{f"{side}foot": sit[f"{side}foot"] + lift})
+        tl.move(t_down, **{f"{side}foot": sit[f"{side}foot"]})
+    tl.move(0.3, floor=sit["floor"], w_post=sit["w_post"], advance=False)
+
+
 def get_up(lying: MotionClip | None = None) -> MotionClip:
-    """Build get_up from lie_down's last pose: knees up, sit up, crouch, rise, ~12.6 s.
+    """Build get_up from lie_down's last pose: sit up, knees up, crouch, rise, ~14 s.
+
+    The sit-up keeps the legs straight: with the knees up the legs are too light a
+    counterweight for the upper body, and in physics they lifted instead of the torso.
 
     Args:
         lying: the lie_down clip whose last frame this skill starts from (built if None).
@@ -446,17 +532,13 @@ def get_up(lying: MotionClip | None = None) -> MotionClip:
     lying = lying or lie_down()
     _, poses = _lie_down_timeline()
     stand_ch = standing_channels()
+    q0 = stand_ch["joints"]
     tl = Timeline(poses["lying"], q_probe=lying.qpos()[-1])
     tl.wait(0.3)
-    # Knees up, the reverse of lie_down's leg extension: heels lift, legs bend, feet plant.
-    air, lift, hook = poses["air"], poses["hook_lift"], poses["hook"]
-    tl.move(0.8, joints=air["joints"], lfoot=air["lfoot"], rfoot=air["rfoot"], floor=air["floor"])
-    tl.move(1.4, joints=lift["joints"], lfoot=lift["lfoot"], rfoot=lift["rfoot"])
-    tl.move(0.6, lfoot=hook["lfoot"], rfoot=hook["rfoot"], w_post=hook["w_post"])
-    # Sit up: the back leaves the floor first, the arms reach forward.
+    # Sit up with the legs straight, arms reaching forward, then draw the knees up.
     sit = poses["sit"]
-    tl.move(0.6, floor=floor(seat=100.0), w_pelvis=SEATED_W, advance=False)
-    tl.move(2.0, joints=sit["joints"], pelvis=sit["pelvis"], com=sit["com"])
+    _sit_up(tl, q0, sit)
+    _knees_up(tl, sit)
     # Lean forward into the crouch, the seat still carrying: torso and arms forward, the COM
     # comes over the feet before anything lifts (the COM task fades in from where it is).
     crouch, squat = poses["crouch"], poses["squat"]

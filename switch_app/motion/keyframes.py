@@ -12,8 +12,7 @@ the IK task each one feeds) are:
 - ``lfoot``/``rfoot`` (6,) ankle-body position and rotation vector from the default
   stance's orientation, ``w_lfoot``/``w_rfoot`` (2,) position and orientation weights;
 - ``com`` (2,) horizontal COM target, ``w_com`` (1,);
-- ``floor`` (len(FLOOR_GROUPS),) weights pinning a geom group's lowest point to z = 0
-  (seat, back, feet, and each hand, so the arms can push on the floor).
+- ``floor`` (len(FLOOR_GROUPS),) weights pinning a geom group's lowest point to z = 0.
 
 Every frame also keeps all collision geoms above the floor (a one-sided task).
 """
@@ -33,7 +32,7 @@ from switch_app.motion.clip import MotionClip
 from switch_app.motion.kinematics import clip_from_qpos
 from switch_app.robot import g1
 
-FLOOR_GROUPS = ("seat", "back", "lfoot", "rfoot", "lhand", "rhand")
+FLOOR_GROUPS = ("seat", "back", "lfoot", "rfoot")
 """Geom groups whose lowest point a ``floor`` weight can pin to z = 0, in channel order."""
 FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
 POSTURE_W = np.array([0.05, 3.0, 3.0])
@@ -186,8 +185,6 @@ def rig() -> Rig:
         "back": _geoms_matching(model, "^(torso|head)_collision$"),
         "lfoot": _geoms_matching(model, cfg.left_foot_geoms),
         "rfoot": _geoms_matching(model, cfg.right_foot_geoms),
-        "lhand": _geoms_matching(model, "^left_(hand|wrist)_collision$"),
-        "rhand": _geoms_matching(model, "^right_(hand|wrist)_collision$"),
     }
     coll = _geoms_matching(model, cfg.collision_geoms)
     rng = model.jnt_range[1:].copy()

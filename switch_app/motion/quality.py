@@ -189,9 +189,7 @@ def com_margins(geom: ClipGeometry, fps: float, max_speed: float = STATIC_COM_SP
     return out
 
 
-def seated_support_margins(
-    qpos: np.ndarray, model: mujoco.MjModel | None = None
-) -> np.ndarray:
+def seated_support_margins(qpos: np.ndarray, model: mujoco.MjModel | None = None) -> np.ndarray:
     """Return (T,) whole-body COM margins over everything on the floor while sitting, NaN else, m.
 
     A frame counts when the back (torso and head geoms) is off the floor (above BACK_OFF)

@@ -57,8 +57,10 @@ def test_damping_overrides_policy_targets(runtime):
     rt.tick()
     assert rt.scheduler.damping
     # Damping targets follow the measured joints, so the joints slow down rather than move.
+    # A limb the reference was holding up (get_up's arms reach forward early) first drops
+    # and settles: judge after 40 ticks, not 20 (the speed peaks at ~10 ticks, then decays).
     v0 = np.abs(rt.snapshot()["qvel"][6:]).mean()
-    _run(rt, 20)
+    _run(rt, 40)
     assert np.abs(rt.snapshot()["qvel"][6:]).mean() <= max(v0, 0.05)
 
 

@@ -134,14 +134,14 @@ MIN_SEATED_MARGIN = -0.01  # m, whole-body COM inside everything touching (hull 
     "name",
     [
         pytest.param(
-            n,
+            "lie_down",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="the torso rises (lowers) with the knees up: 4.8 cm behind the support,"
-                " the legs lift off in physics; the straight-leg re-authoring is not done yet",
+                reason="lie_down still lies back with the knees up (COM 4.8 cm behind the"
+                " seat): lowering, the torso falls back rather than being carried",
             ),
-        )
-        for n in ("lie_down", "get_up")
+        ),
+        "get_up",
     ],
 )
 def test_sitting_with_the_back_up_is_statically_supported(library, name):

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from scheduler_helpers import Clock, frame_state, last_frame, make_scheduler
+from scheduler_helpers import Clock, builtin_setup, frame_state, last_frame, make_scheduler
+
+from switch_app.graph.planners import target_prefix
 
 PLANNERS = ["graph", "nn"]
 LYING = ("lie_down", last_frame("lie_down"))
@@ -76,10 +78,13 @@ def test_nn_recovery_is_two_stage_through_get_up():
     s = c.sched
     _run_until(c, "recovery_started", 200, lying)
     assert c.of("two_stage")
+    # T_rec is get_up's prefix (its length follows the clip's, re-authored now and then).
+    rec = target_prefix(builtin_setup()[0], "get_up", s.cfg.tau).key
+    assert rec.startswith("get_up[0:")
     first = c.of("path_installed")[-1]
-    assert first["target"] == "get_up[0:127]" and s.mode == "recovering"
+    assert first["target"] == rec and s.mode == "recovering"
     _run_until(c, "recovered", 1500)
-    assert c.of("stage_reached")[0]["target"] == "get_up[0:127]"
+    assert c.of("stage_reached")[0]["target"] == rec
     assert s.snapshot()["stage_target"] is None
     installs = c.of("path_installed")
     assert [e["trigger"] for e in installs][1] == "recovery_stage2"
