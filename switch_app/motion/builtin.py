@@ -9,7 +9,10 @@ further forward); lie_down starts there and ends lying on the back, legs straigh
 starts from lie_down's last frame and ends standing. The two ground skills land and lift
 the seat in a crouch (knees fully bent, torso and arms forward) with the COM over the feet,
 so the feet alone carry the body only while they can (COM and ZMP about
-5 cm inside the heel edge); the seat carries the leaning back and sitting up. ``foot
+5 cm inside the heel edge); the seat carries the leaning back and sitting up. The back
+goes down and comes up with the legs straight (their weight holds the seat down against
+the upper body's; with the knees up it cannot), and the knees bend or stretch one leg at
+a time, the other heel and the seat carrying the body. ``foot
 contact`` labels are geometric (lowest foot point within 1.5 cm of the floor). Building is
 deterministic; the result is cached in memory only.
 """
@@ -368,20 +371,6 @@ def _sit_down(tl: Timeline, q0: np.ndarray) -> None:
     tl.retarget("com", _com_xy(q))
 
 
-def _lie_back(tl: Timeline, q0: np.ndarray) -> None:
-    """From sitting, roll the back down to the floor (knees stay up, feet flat)."""
-    x = tl.value("pelvis")[0]
-    hook = _hook_joints(q0)
-    fwd = arms(arms(hook, "l", -1.0, 0.25, 0.0, 1.4), "r", -1.0, 0.25, 0.0, 1.4)
-    tl.move(1.0, joints=fwd, pelvis=[x - 0.03, 0, 0.1, 0, -0.9, 0])
-    tl.retarget("pelvis", pelvis_pose(tl.probe()))
-    # The back's floor task comes on in the last part of the roll, at a probed, consistent pose.
-    tl.move(0.7, delay=0.8, floor=floor(seat=100.0, back=100.0), advance=False)
-    tl.move(0.7, delay=0.8, w_pelvis=LYING_W, advance=False)
-    tl.move(1.5, joints=hook, pelvis=[x - 0.05, 0, 0.1, 0, LIE_PITCH, 0])
-    tl.retarget("pelvis", pelvis_pose(tl.probe()))
-
-
 def _lie_down_timeline() -> tuple[Timeline, dict[str, dict[str, np.ndarray]]]:
     """Return lie_down's timeline and its channel values at the squat, sit and lying keys."""
     tl = Timeline(standing_channels())
@@ -395,9 +384,8 @@ def _lie_down_timeline() -> tuple[Timeline, dict[str, dict[str, np.ndarray]]]:
     poses["crouch"] = tl.last()
     _sit_down(tl, q0)
     poses["sit"] = tl.last()
-    _lie_back(tl, q0)
-    poses["hook"] = tl.last()
-    _extend_legs(tl, q0, poses)
+    _legs_out(tl, q0)
+    _lie_back_straight(tl, q0)
     poses["lying"] = tl.last()
     tl.wait(0.3)
     return tl, poses
@@ -410,29 +398,8 @@ def _straight_joints(q0: np.ndarray, hip: float) -> np.ndarray:
     return posture(legs, right_hip_pitch=hip, right_knee=0.2, right_ankle_pitch=0.0)
 
 
-def _extend_legs(tl: Timeline, q0: np.ndarray, poses: dict[str, dict[str, np.ndarray]]) -> None:
-    """From hook lying, lift the feet, straighten the legs in the air, lower the heels.
-
-    The feet keep position tasks throughout; their targets come from probing the poses the
-    postures lead to, so no task weight has to fade (a fading weight makes the legs snap).
-    """
-    lift = np.array([0.0, 0.0, FOOT_RAISE, 0.0, 0.0, 0.0])
-    lf, rf = tl.value("lfoot") + lift, tl.value("rfoot") + lift
-    tl.move(0.6, lfoot=lf, rfoot=rf, w_post=LYING_POSTURE_W)
-    poses["hook_lift"] = tl.last()
-    free = {"w_lfoot": np.zeros(2), "w_rfoot": np.zeros(2)}
-    air = {**tl.last(), **free, "joints": _straight_joints(q0, -0.35)}
-    lf, rf = foot_poses(tl.probe(air))
-    tl.move(1.4, joints=air["joints"], lfoot=lf, rfoot=rf)
-    poses["air"] = tl.last()
-    heels = floor(seat=100.0, back=100.0, lfoot=100.0, rfoot=100.0)
-    down = {**tl.last(), **free, "joints": _straight_joints(q0, -0.15), "floor": heels}
-    lf, rf = foot_poses(tl.probe(down))
-    tl.move(0.8, joints=down["joints"], lfoot=lf, rfoot=rf, floor=heels)
-
-
 def lie_down() -> MotionClip:
-    """Build lie_down: squat, crouch, lean back onto the seat, roll back, stretch legs, ~13 s."""
+    """Build lie_down: squat, crouch, lean back onto the seat, stretch legs, lie back, ~14 s."""
     return clip_from_timeline("lie_down", _lie_down_timeline()[0], FPS, tags=("ground",))
 
 
@@ -517,6 +484,77 @@ def _knees_up(tl: Timeline, sit: dict[str, np.ndarray]) -> None:
         tl.move(t_in, joints=bent, **{f"{side}foot": sit[f"{side}foot"] + lift})
         tl.move(t_down, **{f"{side}foot": sit[f"{side}foot"]})
     tl.move(0.3, floor=sit["floor"], w_post=sit["w_post"], advance=False)
+
+
+def _legs_out(tl: Timeline, q0: np.ndarray) -> None:
+    """From sitting, knees up, stretch the legs out one at a time (get_up's knee-up reversed).
+
+    The heels land where straight legs put them from the sitting pelvis (probed); while a
+    foot is in the air, seat and the other heel carry the body, the torso leaning forward
+    and over the planted leg.
+    """
+    names = g1.robot_cfg().joint_names
+    feet_down = floor(seat=100.0, lfoot=100.0, rfoot=100.0)
+    straight = posture(_straight_joints(q0, -1.0), left_knee=OUT_KNEE, right_knee=OUT_KNEE)
+    legs = [i for i, n in enumerate(names) if "hip" in n or "knee" in n or "ankle" in n]
+    out = tl.value("joints")
+    out[legs] = straight[legs]
+    free = {"w_lfoot": np.zeros(2), "w_rfoot": np.zeros(2), "floor": feet_down}
+    heels = foot_poses(tl.probe({**tl.last(), **free, "joints": out}))
+    lift = np.array([0.0, 0.0, FOOT_RAISE, 0.0, 0.0, 0.0])
+    t_up, t_out, t_down = LEGS_OUT_TIME
+    tl.move(0.2, w_post=LYING_POSTURE_W, advance=False)
+    for side, other in (("l", "r"), ("r", "l")):
+        s = "right" if side == "r" else "left"
+        leg = [i for i in legs if names[i].startswith(s)]
+        roll = KNEE_UP_ROLL if side == "l" else -KNEE_UP_ROLL
+        tl.move(
+            LEGS_ROLL_TIME,
+            joints=posture(tl.value("joints"), waist_roll=roll, waist_pitch=KNEE_UP_LEAN),
+        )
+        tl.move(0.1, floor=floor(seat=100.0, **{f"{other}foot": 100.0}), advance=False)
+        bent = tl.value("joints")
+        target = bent.copy()
+        target[leg] = straight[leg]
+        bent[leg] += 0.25 * (target[leg] - bent[leg])
+        tl.move(t_up, joints=bent, **{f"{side}foot": tl.value(f"{side}foot") + lift})
+        heel = heels[0 if side == "l" else 1]
+        tl.move(t_out, joints=target, **{f"{side}foot": heel + lift})
+        tl.move(t_down, **{f"{side}foot": heel})
+    tl.move(0.1, floor=feet_down, advance=False)
+
+
+def _lie_back_straight(tl: Timeline, q0: np.ndarray) -> None:
+    """From sitting with straight legs, lie back onto the floor (get_up's sit-up reversed).
+
+    The straight legs stay the counterweight while the torso goes down, the arms reaching
+    along the thighs; the back's floor task comes on in the last part, then the arms come
+    down along the body.
+    """
+    x = tl.value("pelvis")[0]
+    reach = arms(arms(_straight_joints(q0, -0.15), "l", *REACH), "r", *REACH)
+    tl.move(
+        0.6,
+        delay=LIE_BACK_TIME - 0.6,
+        floor=floor(seat=100.0, back=100.0, lfoot=100.0, rfoot=100.0),
+        advance=False,
+    )
+    tl.move(0.6, delay=LIE_BACK_TIME - 0.6, w_pelvis=LYING_W, advance=False)
+    tl.move(LIE_BACK_TIME, joints=reach, pelvis=[x - 0.05, 0, 0.1, 0, LIE_PITCH, 0])
+    tl.retarget("pelvis", pelvis_pose(tl.probe()))
+    tl.move(0.3, joints=_straight_joints(q0, -0.15))
+    tl.retarget("pelvis", pelvis_pose(tl.probe()))
+
+
+LEGS_OUT_TIME = (0.3, 0.9, 0.3)
+"""Foot lift, stretch-out and heel-down durations of each leg in lie_down, s."""
+OUT_KNEE = 0.35
+"""Knee angle of the stretched-out legs where the heels land, rad: short of the IK's
+straight-knee limit, which a stretching leg would otherwise hit at speed."""
+LEGS_ROLL_TIME = 0.35
+"""Duration of the waist roll over to the planted foot before each leg stretches out, s."""
+LIE_BACK_TIME = 1.8
+"""Duration of lie_down's straight-legged lowering of the back, s."""
 
 
 def get_up(lying: MotionClip | None = None) -> MotionClip:

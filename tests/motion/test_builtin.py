@@ -130,26 +130,14 @@ def test_seat_lands_and_lifts_with_the_zmp_over_the_feet(library, geometry, name
 MIN_SEATED_MARGIN = -0.01  # m, whole-body COM inside everything touching (hull grown 1 cm)
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(
-            "lie_down",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="lie_down still lies back with the knees up (COM 4.8 cm behind the"
-                " seat): lowering, the torso falls back rather than being carried",
-            ),
-        ),
-        "get_up",
-    ],
-)
+@pytest.mark.parametrize("name", ("lie_down", "get_up"))
 def test_sitting_with_the_back_up_is_statically_supported(library, name):
     """While the back is off the floor and the seat (or hands) touches, the whole-body COM is
     over the hull of every touching geom: seat, feet and hands.
 
     get_up sat up with the knees bent: the legs (15 N m about the hips) could not hold down
-    against the upper body (41 N m), and in physics the feet rose instead of the torso.
+    against the upper body (41 N m), and in physics the feet rose instead of the torso
+    (-4.8 cm here; lie_down lay back the same way).
     """
     margins = quality.seated_support_margins(library[name].qpos(), g1.load_model(copy=False))
     assert (~np.isnan(margins)).sum() >= 25

@@ -104,7 +104,8 @@ def test_standing_robot_under_a_lying_reference(planner):
     _run_until(c, "recovery_started", 200, standing)
     assert c.of("estop")[0]["reason"] == "tracking_diverged"
     path = c.of("path_installed")[-1]
-    assert path["target"] == "lie_down[0:134]" and path["segments"][-1][0] == "lie_down"
+    prefix = target_prefix(builtin_setup()[0], "lie_down", s.cfg.tau).key
+    assert path["target"] == prefix and path["segments"][-1][0] == "lie_down"
     assert path["entry"]["distance"] < s.cfg.A  # a standing entry, not a lying one
 
 
