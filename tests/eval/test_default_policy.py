@@ -1,0 +1,37 @@
+"""The shipped default policy does what the README says it does, live through the scheduler.
+
+A regression check on ``policies/default/checkpoint.pt``: a checkpoint that was retrained,
+replaced or broken, or a change to the env, scheduler or built-in library the policy no
+longer fits, fails here before a user sees a falling robot in ``switch-app``. Each trial is
+the eval suite's (MuJoCo, the online scheduler, the failure rule of ``switch eval``), with
+the hold after the switch long enough to play the commanded skill to its end.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from switch_app import paths
+from switch_app.eval.levels import TrialPlan
+from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_task
+from switch_app.motion.builtin import builtin_library
+
+DEFAULT = paths.POLICIES_DIR / "default" / "checkpoint.pt"
+
+pytestmark = pytest.mark.skipif(not DEFAULT.is_file(), reason=f"{DEFAULT} is not there")
+
+HELD = ("stand", "kungfu")
+"""Skills the shipped policy switches into from stand and holds to their end in every
+evaluation so far (``benchmarks/skill_survival.py``: 100 % of starts)."""
+
+
+@pytest.mark.parametrize("skill", HELD)
+def test_default_policy_switches_from_stand_and_plays_the_skill_through(skill):
+    clip_s = builtin_library()[skill].duration
+    start = "walk" if skill == "stand" else "stand"
+    plan = TrialPlan("easy", 0, start, 0, (skill,))
+    cfg = TrialCfg(settle_s=0.5, timeout_s=3.0, hold_s=clip_s + 0.5, series_trials=0)
+    result = run_task(TrialTask(PolicySpec("default", str(DEFAULT)), plan, cfg))
+    assert result.success, (result.failed_at, result.marks)
+    assert result.falls == 0 and result.estops == 0
+    assert result.duration > clip_s  # the whole clip was played, not just reached
