@@ -397,7 +397,8 @@ class Runner:
         """Start this run from another run's weights (``--init-from``): a warm start.
 
         Takes the actor (with its observation normaliser and action std) and, from a training
-        checkpoint, the critic; the optimiser, counters, sampler and curricula start afresh.
+        checkpoint, the critic and (under the adaptive schedule) the learning rate it ended at;
+        the optimiser's moments, counters, sampler and curricula start afresh.
         The motions may differ (an edited library); the robot and interfaces must match.
         The source is recorded in the metadata as ``init_from``.
         """
@@ -406,6 +407,13 @@ class Runner:
         self.alg.get_policy().load_state_dict(ckpt["actor"])
         if "critic" in ckpt:
             self.alg.critic.load_state_dict(ckpt["critic"])
+        if "learning_rate" in ckpt and self.cfg.ppo.schedule == "adaptive":
+            # The adaptive LR the source ended at: a fresh start at learning_rate (1e-3) moved
+            # the warm policy ~20x further per step than the source's last updates did, and
+            # falls per minute of every skill rose 3-10x for the first ~0.4 M steps.
+            self.alg.learning_rate = float(ckpt["learning_rate"])
+            for group in self.alg.optimizer.param_groups:
+                group["lr"] = self.alg.learning_rate
         meta = ckpt["metadata"]
         self.metadata["init_from"] = {
             "path": str(path),

@@ -256,6 +256,8 @@ def test_init_from_warm_starts_on_edited_motions(library, trained, tmp_path):
     for k, v in source["critic"].items():
         torch.testing.assert_close(runner.alg.critic.state_dict()[k], v)
     assert (runner.iteration, runner.env_steps) == (0, 0)
+    assert runner.alg.learning_rate == pytest.approx(source["learning_rate"])
+    assert runner.alg.optimizer.param_groups[0]["lr"] == pytest.approx(source["learning_rate"])
     meta = runner.metadata["init_from"]
     assert meta["library_hash"] == library.content_hash() and meta["env_steps"] == 2 * NUM_ENVS * 8
     runner.learn()
