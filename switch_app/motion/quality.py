@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 
 import mujoco
 import numpy as np
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, QhullError
 
 from switch_app.motion.clip import MotionClip
 from switch_app.motion.ik import lowest_points
@@ -233,8 +233,11 @@ def _hull_margin(point_xy: np.ndarray, pts: np.ndarray) -> float:
     """Return :func:`support_margin` of a point, for a support that may be a line or a point."""
     try:
         return support_margin(point_xy, pts)
-    except Exception:  # degenerate (collinear) support: distance to the segment, negated
-        a, b = pts.min(axis=0), pts.max(axis=0)
+    except QhullError:  # degenerate (collinear) support: distance to the segment, negated
+        centred = pts - pts.mean(axis=0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]  # the line's direction
+        along = centred @ axis
+        a, b = pts[np.argmin(along)], pts[np.argmax(along)]
         d = b - a
         s = np.clip(np.dot(point_xy - a, d) / max(np.dot(d, d), 1e-12), 0.0, 1.0)
         return -float(np.linalg.norm(point_xy - (a + s * d)))

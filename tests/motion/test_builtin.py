@@ -273,3 +273,11 @@ def test_clearance_task_lifts_a_geom_out_of_the_floor():
     )
     assert ik.lowest_points(model, data, np.array(feet))[:, 2].min() > -1e-4
     assert q[2] > q0[2]
+
+
+def test_hull_margin_of_a_line_support_is_the_distance_to_the_segment():
+    """A collinear support (one heel and the seat in a line) has no area: Qhull refuses it."""
+    line = np.array([[0.0, 0.0], [1.0, -1.0], [2.0, -2.0]])  # a diagonal segment
+    assert quality._hull_margin(np.array([1.0, -1.0]), line) == pytest.approx(0.0, abs=1e-9)
+    assert quality._hull_margin(np.array([1.0, 0.0]), line) == pytest.approx(-np.sqrt(0.5))
+    assert quality._hull_margin(np.array([3.0, -3.0]), line) == pytest.approx(-np.sqrt(2.0))
