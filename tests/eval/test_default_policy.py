@@ -22,7 +22,8 @@ pytestmark = pytest.mark.skipif(not DEFAULT.is_file(), reason=f"{DEFAULT} is not
 
 HELD = ("stand", "kungfu")
 """Skills the shipped policy switches into from stand and holds to their end in every
-evaluation so far (``benchmarks/skill_survival.py``: 100 % of starts)."""
+evaluation so far (``benchmarks/skill_survival.py``: 100 % of starts). lie_down also completes
+there, but live the scheduler still e-stops it once or more while it lies back."""
 
 
 @pytest.mark.parametrize("skill", HELD)
