@@ -45,6 +45,18 @@ def make_synthetic_clip(
     return clip_from_qpos(name, 50.0, root, quat, jp)
 
 
+def make_synthetic_env(num_envs: int, frames: int = 100):
+    """A TrackingEnv whose every env replays one synthetic clip from frame 0 (close it)."""
+    from switch_app.motion.library import MotionLibrary
+    from switch_app.reference.frame import FrameTable
+    from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
+    from switch_app.sim.env import EnvCfg, TrackingEnv
+
+    table = FrameTable(MotionLibrary("t", (make_synthetic_clip("a", frames),)))
+    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, 0, 0), num_envs)
+    return TrackingEnv(EnvCfg(num_envs=num_envs), player)
+
+
 @pytest.fixture
 def synthetic_clip() -> MotionClip:
     return make_synthetic_clip()

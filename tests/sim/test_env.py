@@ -4,19 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_synthetic_clip
-
-from switch_app.motion.library import MotionLibrary
-from switch_app.reference.frame import FrameTable
-from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
-from switch_app.sim.env import EnvCfg, TrackingEnv
+from conftest import make_synthetic_env
 
 
 @pytest.fixture(scope="module")
 def env():
-    table = FrameTable(MotionLibrary("t", (make_synthetic_clip("a", 100),)))
-    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, 0, 0), 4)
-    e = TrackingEnv(EnvCfg(num_envs=4), player)
+    e = make_synthetic_env(4)
     yield e
     e.close()
 
@@ -45,9 +38,7 @@ def test_step_shapes_and_finite(env):
 
 def test_time_out_at_end_of_reference():
     """A 20-frame reference ends before the PD-only robot can fall: a time-out, not a failure."""
-    table = FrameTable(MotionLibrary("t", (make_synthetic_clip("a", 20),)))
-    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, 0, 0), 2)
-    env = TrackingEnv(EnvCfg(num_envs=2), player)
+    env = make_synthetic_env(2, frames=20)
     for k in range(19):
         _, _, done, extras = env.step(np.zeros((2, 29)))
         assert done.any() == (k == 18)

@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_synthetic_clip
+from conftest import make_synthetic_env
 
-from switch_app.motion.library import MotionLibrary
-from switch_app.reference.frame import FrameTable
-from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
 from switch_app.robot.symmetry import PSEUDO_SIGN, VEC_SIGN
-from switch_app.sim.env import EnvCfg, TrackingEnv
+from switch_app.sim.env import TrackingEnv
 from switch_app.sim.symmetry import actor_terms, env_mirrors, group_mirror
 
 
@@ -32,9 +29,7 @@ def mirror_state(env: TrackingEnv, qpos: np.ndarray, qvel: np.ndarray):
 @pytest.fixture(scope="module")
 def env():
     # The synthetic clip (default pose, both shoulders swinging together) is its own mirror.
-    table = FrameTable(MotionLibrary("t", (make_synthetic_clip("a", 100),)))
-    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, 0, 0), 2)
-    e = TrackingEnv(EnvCfg(num_envs=2), player)
+    e = make_synthetic_env(2)
     yield e
     e.close()
 
