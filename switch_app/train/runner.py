@@ -381,9 +381,7 @@ class Runner:
         alg.get_policy().load_state_dict(ckpt["actor"])
         alg.critic.load_state_dict(ckpt["critic"])
         alg.optimizer.load_state_dict(ckpt["optimizer"])
-        alg.learning_rate = float(ckpt["learning_rate"])
-        for group in alg.optimizer.param_groups:
-            group["lr"] = alg.learning_rate
+        self._set_learning_rate(float(ckpt["learning_rate"]))
         self.iteration, self.env_steps = int(ckpt["iteration"]), int(ckpt["env_steps"])
         self.sampler.load_state_dict({k: v.numpy() for k, v in ckpt["sampler"].items()})
         torch.set_rng_state(ckpt["rng"]["torch"])
@@ -392,6 +390,12 @@ class Runner:
         self.history = truncate_log(self.out_dir / LOG_FILE, self.iteration)
         self.curriculum = self._apply_curriculum(self.env)
         self.env.reset()
+
+    def _set_learning_rate(self, lr: float) -> None:
+        """Set PPO's (adaptive) learning rate and the optimiser's, which rsl_rl keeps apart."""
+        self.alg.learning_rate = lr
+        for group in self.alg.optimizer.param_groups:
+            group["lr"] = lr
 
     def init_from(self, path: Path) -> None:
         """Start this run from another run's weights (``--init-from``): a warm start.
@@ -411,9 +415,7 @@ class Runner:
             # The adaptive LR the source ended at: a fresh start at learning_rate (1e-3) moved
             # the warm policy ~20x further per step than the source's last updates did, and
             # falls per minute of every skill rose 3-10x for the first ~0.4 M steps.
-            self.alg.learning_rate = float(ckpt["learning_rate"])
-            for group in self.alg.optimizer.param_groups:
-                group["lr"] = self.alg.learning_rate
+            self._set_learning_rate(float(ckpt["learning_rate"]))
         meta = ckpt["metadata"]
         self.metadata["init_from"] = {
             "path": str(path),
