@@ -75,12 +75,10 @@ def smooth(values: list[float], window: int) -> np.ndarray:
     """Trailing moving average over ``window`` rows, NaNs skipped (per-iteration counts)."""
     v = np.asarray(values, dtype=float)
     ok = ~np.isnan(v)
-    c = np.cumsum(np.where(ok, v, 0.0))
-    n = np.cumsum(ok)
-    lo = np.maximum(np.arange(len(v)) - window, -1)
-    tot = c - np.where(lo >= 0, c[np.maximum(lo, 0)], 0.0)
-    cnt = n - np.where(lo >= 0, n[np.maximum(lo, 0)], 0)
-    return np.where(cnt > 0, tot / np.maximum(cnt, 1), np.nan)
+    kernel = np.ones(window)  # a full convolution cut to len(v): the last ``window`` rows
+    total = np.convolve(np.where(ok, v, 0.0), kernel)[: len(v)]
+    count = np.convolve(ok.astype(float), kernel)[: len(v)]
+    return np.where(count > 0, total / np.maximum(count, 1.0), np.nan)
 
 
 SKILL_FALLS_PREFIX = "falls_per_min/"
