@@ -229,7 +229,7 @@ def fallen(rec: Recorder, fall_height: float, height_threshold: float) -> np.nda
     return (z < fall_height) & (z_ref - z > height_threshold)
 
 
-def _events(rec: Recorder, cfg: TrialCfg, height_threshold: float, dt: float) -> dict:
+def _events(rec: Recorder, cfg: TrialCfg, fall_starts: np.ndarray, dt: float) -> dict:
     """Falls, e-stops and recoveries (e-stop start -> tracking resumed) of a recorded trial."""
     damping = rec.array("damping").astype(bool)
     estops = metrics.rising_edges(damping)
@@ -241,7 +241,7 @@ def _events(rec: Recorder, cfg: TrialCfg, height_threshold: float, dt: float) ->
         if r is not None:
             times.append(float(r - s) * dt)
     return {
-        "falls": len(metrics.rising_edges(fallen(rec, cfg.fall_height, height_threshold))),
+        "falls": len(fall_starts),
         "estops": len(estops),
         "recoveries": len(times),
         "recovery_times": tuple(times),
@@ -258,13 +258,12 @@ def landing(quat_wxyz: np.ndarray) -> str:
     return "back" if up > 0.5 else "front" if up < -0.5 else "side"
 
 
-def _landing(rec: Recorder, cfg: TrialCfg, height_threshold: float, dt: float):
+def _landing(rec: Recorder, cfg: TrialCfg, fall_starts: np.ndarray, dt: float):
     """(landed, stood_up) of the first fall of a recorded trial."""
-    falls = metrics.rising_edges(fallen(rec, cfg.fall_height, height_threshold))
-    if not len(falls):
+    if not len(fall_starts):
         return None, False
     quat = rec.array("robot_root_quat_w")
-    i = min(int(falls[0]) + int(round(cfg.landed_after_s / dt)), len(quat) - 1)
+    i = min(int(fall_starts[0]) + int(round(cfg.landed_after_s / dt)), len(quat) - 1)
     up = rec.array("robot_root_pos_w")[:, 2] > cfg.stood_height
     stood = metrics.resume_index(up, i, int(round(cfg.resume_hold_s / dt))) is not None
     return landing(quat[i]), stood
@@ -290,11 +289,13 @@ def _result(runtime, rec, plan, cfg, who, marks, outcome) -> TrialResult:
     env_cfg = runtime.env.cfg
     t = rec.array("t")
     sums = metrics.trace_sums(rec.trace(), metrics.max_reward(env_cfg.reward), upto=fail)
-    ev = _events(rec, cfg, env_cfg.termination.root_height_threshold, env_cfg.dt)
+    height = env_cfg.termination.root_height_threshold
+    fall_starts = metrics.rising_edges(fallen(rec, cfg.fall_height, height))
+    ev = _events(rec, cfg, fall_starts, env_cfg.dt)
     for i in metrics.rising_edges(rec.array("damping").astype(bool)):
         marks.append((float(t[i]), "estop", ""))
     resume = _resume_time(rec, plan, cfg, env_cfg.dt)
-    landed, stood_up = _landing(rec, cfg, env_cfg.termination.root_height_threshold, env_cfg.dt)
+    landed, stood_up = _landing(rec, cfg, fall_starts, env_cfg.dt)
     series = None
     if keep:
         series = {k: np.round(rec.array(k), 4).tolist() for k in ("t", "mpbpe", "g_mpbpe")}
