@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_rotate
+from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_mul, quat_rotate
 from switch_app.reference.source import ReferenceSource
 from switch_app.robot import g1
 from switch_app.robot.symmetry import mirror_for
@@ -25,6 +25,14 @@ from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
 from switch_app.sim.state import RobotState, to_local
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_LYING_TRIES = 10
+"""Noise draws a lying start gets before it falls back to the clean (lifted) pose."""
+_FLOOR_PENETRATION_OK = 0.08
+"""Deepest a perturbed lying pose may reach into the floor, m; it is lifted clear of it, and a
+deeper one would start the drop from half a metre up."""
+_SELF_PENETRATION_OK = 0.005
+"""Deepest self-contact a perturbed lying pose may start with, m: deeper, the limbs push
+apart in the first step and can launch the robot (seen: a 0.5 m hop)."""
 _CTRL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 
@@ -36,6 +44,28 @@ class TerminationCfg:
     """Mean keypoint position error (heading frame) that ends an episode, m."""
     root_height_threshold: float = 0.3
     """|root z - reference root z| that ends an episode (a fall), m."""
+
+
+@dataclass(frozen=True)
+class LyingStartCfg:
+    """Perturb resets whose reference lies on the ground, so get_up is learned from real falls.
+
+    A robot that fell and was damped lies with its limbs wherever they landed, never in the
+    pose of get_up's first frames; trained only from those exact frames, the policy tracked
+    them from its own start but diverged in the sit-up when the scheduler entered get_up from
+    a real fall (session 3, push recovery 0 / 10). Off by default (``joint_std`` 0); the
+    training presets turn it on.
+    """
+
+    joint_std: float = 0.0
+    """Std of the joint-position noise, rad (clipped to the soft joint range); 0 = off."""
+    tilt_std: float = 0.0
+    """Std of a random roll and pitch of the root about world x and y, rad."""
+    lift: float = 0.08
+    """Root raised by this much so the perturbed limbs start above the floor, m; the robot
+    drops onto its back in the first steps."""
+    max_up_z: float = 0.5
+    """A reference counts as lying when its root's up axis has world z below this."""
 
 
 @dataclass(frozen=True)
@@ -63,6 +93,8 @@ class EnvCfg:
     """Analytic ankle/torso balance corrections added to the targets (``enabled`` switch)."""
     init_noise: float = 0.0
     """Std of joint-position noise at reset, rad."""
+    lying_start: LyingStartCfg = field(default_factory=LyingStartCfg)
+    """Perturbation of resets into lying reference frames (training only)."""
     seed: int = 0
 
     @property
@@ -88,6 +120,8 @@ class TrackingEnv:
         self._nstate = mujoco.mj_stateSize(self.model, _STATE)
         self._nctrl = mujoco.mj_stateSize(self.model, _CTRL)
         self._init_limits()
+        planes = np.flatnonzero(self.model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
+        self._floor_geom = int(planes[0])
         self._groups = self._keypoint_groups()
         c = self.robot_cfg
         keypoints = (*c.tracked_bodies, c.head_site["name"])
@@ -173,7 +207,53 @@ class TrackingEnv:
         qvel = np.concatenate([ref.body_lin_vel_w[ids, 0], ang_b, ref.joint_vel[ids]], 1)
         if self.cfg.init_noise > 0:
             qpos[:, 7:] += self.rng.normal(0, self.cfg.init_noise, qpos[:, 7:].shape)
-        return qpos.astype(np.float64), qvel.astype(np.float64)
+        qpos, qvel = qpos.astype(np.float64), qvel.astype(np.float64)
+        if self.cfg.lying_start.joint_std > 0:
+            self._perturb_lying(qpos, qvel)
+        return qpos, qvel
+
+    def _perturb_lying(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Scatter the limbs and tilt the root of rows whose pose lies on the ground (in place)."""
+        c = self.cfg.lying_start
+        up_z = 1.0 - 2.0 * (qpos[:, 4] ** 2 + qpos[:, 5] ** 2)  # world z of the root's z axis
+        rows = np.flatnonzero(up_z < c.max_up_z)
+        if len(rows) == 0:
+            return
+        for r in rows:
+            for _ in range(_LYING_TRIES):
+                q = qpos[r].copy()
+                q[7:] = np.clip(
+                    q[7:] + self.rng.normal(0.0, c.joint_std, 29), self.joint_lo, self.joint_hi
+                )
+                h = 0.5 * self.rng.normal(0.0, c.tilt_std, 2)
+                tilt = quat_mul(
+                    np.array([np.cos(h[0]), np.sin(h[0]), 0.0, 0.0]),
+                    np.array([np.cos(h[1]), 0.0, np.sin(h[1]), 0.0]),
+                )
+                q[3:7] = quat_mul(tilt, q[3:7])
+                q[3:7] /= np.linalg.norm(q[3:7])
+                floor_depth, self_depth = self._penetration(q)
+                if self_depth < _SELF_PENETRATION_OK and floor_depth < _FLOOR_PENETRATION_OK:
+                    q[2] += c.lift + floor_depth
+                    qpos[r] = q
+                    break
+            else:  # limbs kept intersecting: start from the clean pose, only lifted
+                qpos[r, 2] += c.lift
+            qvel[r] = 0.0
+
+    def _penetration(self, qpos: np.ndarray) -> tuple[float, float]:
+        """Return how deep a pose goes into the floor and into itself, m (0 if it does not)."""
+        d = self._datas[0]
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_collision(self.model, d)
+        floor_depth = self_depth = 0.0
+        for con in d.contact[: d.ncon]:
+            if self._floor_geom in (con.geom1, con.geom2):
+                floor_depth = max(floor_depth, -con.dist)
+            else:
+                self_depth = max(self_depth, -con.dist)
+        return floor_depth, self_depth
 
     # --- episode -----------------------------------------------------------------------------
     def reset_all(self) -> np.ndarray:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from switch_app.sim.env import EnvCfg
+from switch_app.sim.env import EnvCfg, LyingStartCfg
 from switch_app.sim.rewards import RewardTerm
 from switch_app.train.curriculum import CurriculumCfg
 from switch_app.train.sampling import SamplingCfg
@@ -96,8 +96,13 @@ class AblationCfg:
 class TrainConfig:
     """One training run: env, PPO, curricula, sampling, budget and bookkeeping."""
 
-    env: EnvCfg = field(default_factory=lambda: EnvCfg(num_envs=128))
-    """Tracking env (its ``num_envs`` is the PPO batch width)."""
+    env: EnvCfg = field(
+        default_factory=lambda: EnvCfg(
+            num_envs=128, lying_start=LyingStartCfg(joint_std=0.2, tilt_std=0.15)
+        )
+    )
+    """Tracking env (its ``num_envs`` is the PPO batch width). Lying starts are perturbed so
+    get_up is learned from fallen poses, not only from its own first frames."""
     ppo: PpoCfg = field(default_factory=PpoCfg)
     """PPO and networks."""
     curriculum: CurriculumCfg = field(default_factory=CurriculumCfg)

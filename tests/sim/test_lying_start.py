@@ -1,0 +1,76 @@
+"""LyingStartCfg: resets into lying reference frames start from a scattered, fallen-like pose."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from conftest import make_synthetic_env
+
+from switch_app.motion.builtin import builtin_library
+from switch_app.reference.frame import FrameTable, quat_mul
+from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
+from switch_app.sim.env import EnvCfg, LyingStartCfg, TrackingEnv
+
+ON_BACK = np.array([np.cos(-np.pi / 4), 0.0, np.sin(-np.pi / 4), 0.0])
+"""Pitch of -90 deg about y: the root's z axis points along world x (lying on the back)."""
+
+
+def _lying_reference(env: TrackingEnv, rows: list[int]):
+    ref = env.source.current()
+    quat = ref.root_quat_w.copy()
+    quat[rows] = quat_mul(ON_BACK, quat[rows])
+    return dataclasses.replace(ref, root_quat_w=quat)
+
+
+def test_only_lying_rows_are_perturbed_within_limits():
+    env = make_synthetic_env(4)
+    try:
+        ref = _lying_reference(env, [0, 1])
+        ids = np.arange(4)
+        clean_q, clean_v = env.reference_qpos_qvel(ref, ids)
+        cfg = LyingStartCfg(joint_std=0.3, tilt_std=0.2, lift=0.08)
+        env.cfg = dataclasses.replace(env.cfg, lying_start=cfg)
+        q, v = env.reference_qpos_qvel(ref, ids)
+    finally:
+        env.close()
+    np.testing.assert_array_equal(q[2:], clean_q[2:])  # standing rows untouched
+    np.testing.assert_array_equal(v[2:], clean_v[2:])
+    assert np.all(np.abs(q[:2, 7:] - clean_q[:2, 7:]).max(1) > 0.1)
+    assert np.all(q[:2, 7:] >= env.joint_lo - 1e-12) and np.all(q[:2, 7:] <= env.joint_hi + 1e-12)
+    np.testing.assert_allclose(q[:2, 2], clean_q[:2, 2] + 0.08)
+    np.testing.assert_allclose(np.linalg.norm(q[:2, 3:7], axis=1), 1.0)
+    assert not np.allclose(q[:2, 3:7], clean_q[:2, 3:7])
+    assert np.all(v[:2] == 0.0)
+
+
+def test_off_by_default():
+    env = make_synthetic_env(2)
+    try:
+        ref = _lying_reference(env, [0, 1])
+        q, _ = env.reference_qpos_qvel(ref, np.arange(2))
+    finally:
+        env.close()
+    assert EnvCfg().lying_start.joint_std == 0.0
+    np.testing.assert_array_equal(q[:, 7:], ref.joint_pos)
+
+
+def test_perturbed_get_up_start_drops_onto_the_back_and_settles():
+    """From get_up's first frame, scattered limbs and a lifted root fall back to the floor."""
+    lib = builtin_library()
+    table = FrameTable(lib)
+    s = [c.name for c in lib.clips].index("get_up")
+    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, s, 0), 8)
+    cfg = EnvCfg(num_envs=8, auto_reset=False, lying_start=LyingStartCfg(0.3, 0.2), seed=3)
+    env = TrackingEnv(cfg, player)
+    try:
+        start = env.robot_state().qpos.copy()
+        for _ in range(50):  # 1 s of PD on the (near-still) reference
+            _, _, _, extras = env.step(np.zeros((8, 29)))
+        st = env.robot_state()
+    finally:
+        env.close()
+    assert np.all(np.isfinite(st.qpos))
+    assert np.all(st.root_pos_w[:, 2] < start[:, 2])  # it dropped
+    assert np.all(st.root_pos_w[:, 2] < 0.25)  # and lies on the floor, not bounced up
+    assert np.all(np.abs(st.qvel[:, :3]).max(1) < 0.5)  # nearly still after a second
