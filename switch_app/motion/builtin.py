@@ -210,14 +210,28 @@ def _lifted(tl: Timeline, side: str, dz: float = LIFT) -> np.ndarray:
     return f
 
 
+KICK_GUARD = ((-0.4, 0.9, 0.0, 0.2), (0.3, -0.3, 0.0, 1.2))
+"""Shoulder pitch/roll/yaw and elbow of the left and right arm while kicking: the left arm
+out to the stance side and the right one across the chest carry part of the weight shift,
+so the stance ankle rolls less for the COM to reach the foot's centre."""
+KICK_TOWARD = 0.98
+"""BALANCE_TOWARD of the kick's shift onto the left foot. The kick stands on one leg for
+3.4 s; at 0.9 the COM had 2.3 cm to the foot's inner edge and the policy fell over it in
+half the starts (session 4). With the arms out the stance ankle keeps 0.05 rad from its
+roll limit even at 0.98 (0.04 at 0.9 with the old arms), and the COM margin is 3.3 cm."""
+KICK_SHIFT_S = 1.6
+"""Shortest weight shift onto and off the stance foot, s: longer than the ZMP_LEAD timing
+(1.3 s), so the shift's deceleration does not push the ZMP to the foot's outer edge."""
+
+
 def kick() -> MotionClip:
     """Build a slow right front kick from a balanced left stance: chamber, extend, ~6 s."""
     tl = Timeline(standing_channels())
     q0, p0, rest = tl.value("joints"), tl.value("pelvis"), tl.value("rfoot")
-    guard = arms(arms(q0, "l", -0.4, 0.25, 0.0, 0.2), "r", 0.3, 0.25, 0.0, 0.5)
+    guard = arms(arms(q0, "l", *KICK_GUARD[0]), "r", *KICK_GUARD[1])
     tl.wait(0.3)
     tl.move(0.8, joints=guard, pelvis=p0 - [0, 0, 0.03, 0, 0, 0], advance=False)
-    shift_com(tl, "l", toward=BALANCE_TOWARD)
+    shift_com(tl, "l", toward=KICK_TOWARD, shortest=KICK_SHIFT_S)
     up = _lifted(tl, "r", 0.1)
     tl.move(0.4, rfoot=up, w_rfoot=[PLANTED, AIR_ROT_WEIGHT])
     # Chamber: knee up, foot under it; then extend the leg so the sole pushes forward.
@@ -229,7 +243,7 @@ def kick() -> MotionClip:
     tl.move(0.6, rfoot=up, w_rfoot=[PLANTED, PLANTED])
     tl.move(0.4, rfoot=rest)
     tl.move(0.8, joints=q0, pelvis=p0, advance=False)
-    shift_com(tl, None)
+    shift_com(tl, None, shortest=KICK_SHIFT_S)
     tl.wait(0.3)
     return clip_from_timeline("kick", tl, FPS, tags=("strike",))
 

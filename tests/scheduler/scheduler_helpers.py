@@ -4,6 +4,7 @@ tests/conftest.py is imported as ``conftest`` by other test folders)."""
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -38,6 +39,12 @@ def state_of(ref: ReferenceFrame) -> tuple[np.ndarray, np.ndarray]:
 def last_frame(skill: str) -> int:
     """Index of a built-in skill's last frame (clip lengths change when it is re-authored)."""
     return builtin_setup()[1].library[skill].num_frames - 1
+
+
+def cmd_target(skill: str, tau: float = SchedulerCfg().tau) -> str:
+    """Key of T_cmd for a commanded built-in skill: its first ceil(tau * T) frames."""
+    n = builtin_setup()[1].library[skill].num_frames
+    return f"{skill}[0:{math.ceil(tau * n)}]"
 
 
 def frame_state(

@@ -3,10 +3,19 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
-from scheduler_helpers import Clock, builtin_setup, frame_state, make_scheduler, noisy, state_of
+from scheduler_helpers import (
+    Clock,
+    builtin_setup,
+    cmd_target,
+    frame_state,
+    make_scheduler,
+    noisy,
+    state_of,
+)
 
 from switch_app.motion.library import MotionLibrary
 from switch_app.reference.frame import FrameTable, yaw_of
@@ -68,9 +77,13 @@ def test_command_kick_from_stand_ends_in_kicks_prefix(planner):
     s.command("kick")
     c.run(2)
     path = c.of("path_installed")[-1]
-    assert path["trigger"] == "command" and path["target"] == "kick[0:66]"
+    assert path["trigger"] == "command" and path["target"] == cmd_target("kick")
     skill, first, last = path["segments"][-1]
-    assert skill == "kick" and first < 66 and last == _frames("kick") - 1  # runs on to the end
+    assert (
+        skill == "kick"
+        and first < math.ceil(s.cfg.tau * _frames("kick"))
+        and last == _frames("kick") - 1
+    )  # runs on to the end
     assert s.mode == "tracking" and s.snapshot()["commanded_skill"] == "kick"
 
 

@@ -3,7 +3,14 @@
 from __future__ import annotations
 
 import pytest
-from scheduler_helpers import Clock, builtin_setup, frame_state, last_frame, make_scheduler
+from scheduler_helpers import (
+    Clock,
+    builtin_setup,
+    cmd_target,
+    frame_state,
+    last_frame,
+    make_scheduler,
+)
 
 from switch_app.graph.planners import target_prefix
 
@@ -65,7 +72,7 @@ def test_graph_recovery_routes_through_get_up():
     s = c.sched
     _run_until(c, "recovery_started", 200, lying)
     path = c.of("path_installed")[-1]
-    assert path["trigger"] == "recovery" and path["target"] == "walk[0:130]"
+    assert path["trigger"] == "recovery" and path["target"] == cmd_target("walk")
     skills = [seg[0] for seg in path["segments"]]
     assert skills[0] in ("lie_down", "get_up") and "get_up" in skills and skills[-1] == "walk"
     # The robot now follows the reference: recovered once it reaches walk's prefix.
@@ -88,7 +95,7 @@ def test_nn_recovery_is_two_stage_through_get_up():
     assert s.snapshot()["stage_target"] is None
     installs = c.of("path_installed")
     assert [e["trigger"] for e in installs][1] == "recovery_stage2"
-    assert installs[1]["target"] == "walk[0:130]" and installs[1]["segments"][0][0] == "get_up"
+    assert installs[1]["target"] == cmd_target("walk") and installs[1]["segments"][0][0] == "get_up"
     assert s.mode == "tracking" and s.snapshot()["current"]["skill"] == "walk"
 
 
@@ -124,7 +131,7 @@ def test_user_estop_damps_at_once_and_waits_for_release():
     assert c.of("switch_requested")[-1]["deferred"] and s.mode == "estop"
     s.release()
     _run_until(c, "recovery_started", 100, still)
-    assert c.of("path_installed")[-1]["target"] == "kick[0:66]"
+    assert c.of("path_installed")[-1]["target"] == cmd_target("kick")
 
 
 def test_no_entry_at_init_estops():
