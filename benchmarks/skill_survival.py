@@ -8,6 +8,8 @@ simpler motion or more training before reading Table I numbers.
 
     python benchmarks/skill_survival.py --policy policies/default/checkpoint.pt
     python benchmarks/skill_survival.py --zero-action      # PD + balance prior only
+    # get_up from a fallen pose: starts in its first second, limbs scattered as after a fall
+    python benchmarks/skill_survival.py --policy ... --skills get_up --first-s 1 --lying-std 0.2
 """
 
 from __future__ import annotations
@@ -25,21 +27,48 @@ from switch_app.motion.manifest import load_library
 from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable
 from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
-from switch_app.sim.env import TrackingEnv
+from switch_app.sim.env import LyingStartCfg, TrackingEnv
 
 
-def survival(lib_name: str, policy: Policy | None, config: dict | None, starts: int) -> dict:
-    """Return {skill: {completed, survived_s, clip_s, mpbpe}} for K starts per skill."""
+def survival(
+    lib_name: str,
+    policy: Policy | None,
+    config: dict | None,
+    starts: int,
+    skills: tuple[str, ...] = (),
+    first_s: float | None = None,
+    lying_std: float = 0.0,
+) -> dict:
+    """Return {skill: {completed, survived_s, clip_s, mpbpe}} for K starts per skill.
+
+    ``first_s`` limits the starts to a clip's first seconds; ``lying_std`` > 0 scatters the
+    joints of starts that lie on the ground (``LyingStartCfg``, as in training) with a
+    fixed seed, so the same starts are drawn for every policy.
+    """
     lib = load_library(lib_name)
     table = FrameTable(lib)
     out = {}
     for s, clip in enumerate(lib.clips):
+        if skills and clip.name not in skills:
+            continue
         n = int(table.skill_len[s])
-        begin = np.linspace(0, max(n - 50, 0), starts).astype(int)  # leave >= 1 s to play
+        last = max(n - 50, 0)  # leave >= 1 s to play
+        if first_s is not None:
+            last = min(last, int(round(first_s * clip.fps)))
+        begin = np.linspace(0, last, starts).astype(int)
         trajs = [single_skill_trajectory(table, s, int(b)) for b in begin]
         it = itertools.cycle(trajs)  # the player and the env both reset all envs in order
         player = TrajectoryPlayer(table, lambda rng, it=it: next(it), starts)
-        cfg = replace(env_cfg_from_checkpoint(config), num_envs=starts)
+        # Play to the clip's end: the env's 10 s episode cap would count an early start of a
+        # longer clip (walk, dance, lie_down, get_up) as completed when it times out.
+        cfg = replace(
+            env_cfg_from_checkpoint(config),
+            num_envs=starts,
+            seed=0,
+            max_episode_s=clip.duration + 1.0,
+        )
+        if lying_std > 0:
+            cfg = replace(cfg, lying_start=LyingStartCfg(joint_std=lying_std, tilt_std=0.15))
         env = TrackingEnv(cfg, player)
         obs = env.reset_all()
         alive = np.ones(starts, bool)
@@ -69,6 +98,11 @@ def main() -> None:
     ap.add_argument("--zero-action", action="store_true", help="PD + balance prior, no policy")
     ap.add_argument("--motions", default="builtin", help="library name or folder")
     ap.add_argument("--starts", type=int, default=16, help="start frames per skill")
+    ap.add_argument("--skills", default="", help="comma-separated skills (default: all)")
+    ap.add_argument("--first-s", type=float, help="start only within each clip's first seconds")
+    ap.add_argument(
+        "--lying-std", type=float, default=0.0, help="scatter lying starts' joints (rad std)"
+    )
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if a.policy is None and not a.zero_action:
@@ -79,7 +113,8 @@ def main() -> None:
 
         policy = Policy.load(a.policy)
         config = torch.load(a.policy, map_location="cpu", weights_only=True).get("config")
-    res = survival(a.motions, policy, config, a.starts)
+    skills = tuple(x for x in a.skills.split(",") if x)
+    res = survival(a.motions, policy, config, a.starts, skills, a.first_s, a.lying_std)
     if a.json:
         print(json.dumps(res, indent=2))
         return
