@@ -44,6 +44,12 @@ class TerminationCfg:
     """Mean keypoint position error (heading frame) that ends an episode, m."""
     root_height_threshold: float = 0.3
     """|root z - reference root z| that ends an episode (a fall), m."""
+    anchor_tilt_threshold: float | None = None
+    """|g_robot - g_ref| of the anchor body (gravity in its frame, unit vectors) that ends an
+    episode; 0.8 is about 47 deg of tilt (BeyondMimic's ``bad_anchor_ori``). None: off.
+    Without it a robot that stays lying while its reference sits up (mean keypoint error
+    0.27 m, root height 6 cm) is not stopped until the reference rises 8 s later, too late
+    for the termination penalty to reach the sit-up or for the sampler to blame it."""
 
 
 @dataclass(frozen=True)
@@ -123,6 +129,7 @@ class TrackingEnv:
         planes = np.flatnonzero(self.model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
         self._floor_geom = int(planes[0])
         self._groups = self._keypoint_groups()
+        self._anchor = self.robot_cfg.tracked_bodies.index(self.robot_cfg.anchor_body)
         c = self.robot_cfg
         keypoints = (*c.tracked_bodies, c.head_site["name"])
         self._prior_idx = prior_terms.prior_index(c.joint_names, keypoints, c.feet)
@@ -361,10 +368,21 @@ class TrackingEnv:
             "root_height": height > self.cfg.termination.root_height_threshold,
             "nan": bad_state,
         }
+        tilt = self.cfg.termination.anchor_tilt_threshold
+        if tilt is not None:
+            reasons["anchor_tilt"] = self.anchor_tilt(robot, ref) > tilt
         if bad_state.any():
             self.state[bad_state] = 0.0  # replaced by the reset that follows
-        failed = reasons["body_pos"] | reasons["root_height"] | bad_state
+        failed = np.logical_or.reduce(list(reasons.values()))
         return failed, reasons
+
+    def anchor_tilt(self, robot: RobotState, ref: ReferenceFrame) -> np.ndarray:
+        """(N,) distance between the gravity directions seen by robot and reference anchor."""
+        k = self._anchor
+        down = np.array([0.0, 0.0, -1.0])
+        g_robot = quat_rotate(quat_conj(robot.body_quat_w[:, k]), down)
+        g_ref = quat_rotate(quat_conj(ref.body_quat_w[:, k].astype(np.float64)), down)
+        return np.linalg.norm(g_robot - g_ref, axis=-1)
 
     def tracking_errors(self, robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndarray]:
         """Per-env errors: mpbpe (root-relative, m), g_mpbpe (global, m), mpjpe (rad)."""

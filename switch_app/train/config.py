@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from switch_app.sim.env import EnvCfg, LyingStartCfg
+from switch_app.sim.env import EnvCfg, LyingStartCfg, TerminationCfg
 from switch_app.sim.rewards import RewardTerm
 from switch_app.train.curriculum import CurriculumCfg
 from switch_app.train.sampling import SamplingCfg
@@ -98,11 +98,16 @@ class TrainConfig:
 
     env: EnvCfg = field(
         default_factory=lambda: EnvCfg(
-            num_envs=128, lying_start=LyingStartCfg(joint_std=0.2, tilt_std=0.15)
+            num_envs=128,
+            lying_start=LyingStartCfg(joint_std=0.2, tilt_std=0.15),
+            termination=TerminationCfg(anchor_tilt_threshold=1.0),
         )
     )
     """Tracking env (its ``num_envs`` is the PPO batch width). Lying starts are perturbed so
-    get_up is learned from fallen poses, not only from its own first frames."""
+    get_up is learned from fallen poses, not only from its own first frames. The anchor-tilt
+    termination (1.0, about 60 deg) ends episodes where the torso lies while the reference
+    sits, or the reverse: the keypoint threshold (0.3 m) lets that pass, and session 4 found
+    the policy sitting through both get_up's sit-up and lie_down's lie-back."""
     ppo: PpoCfg = field(default_factory=PpoCfg)
     """PPO and networks."""
     curriculum: CurriculumCfg = field(default_factory=CurriculumCfg)

@@ -18,9 +18,10 @@ ON_BACK = np.array([np.cos(-np.pi / 4), 0.0, np.sin(-np.pi / 4), 0.0])
 
 def _lying_reference(env: TrackingEnv, rows: list[int]):
     ref = env.source.current()
-    quat = ref.root_quat_w.copy()
+    quat, body = ref.root_quat_w.copy(), ref.body_quat_w.copy()
     quat[rows] = quat_mul(ON_BACK, quat[rows])
-    return dataclasses.replace(ref, root_quat_w=quat)
+    body[rows] = quat_mul(ON_BACK, body[rows])
+    return dataclasses.replace(ref, root_quat_w=quat, body_quat_w=body)
 
 
 def test_only_lying_rows_are_perturbed_within_limits():
@@ -74,3 +75,24 @@ def test_perturbed_get_up_start_drops_onto_the_back_and_settles():
     assert np.all(st.root_pos_w[:, 2] < start[:, 2])  # it dropped
     assert np.all(st.root_pos_w[:, 2] < 0.25)  # and lies on the floor, not bounced up
     assert np.all(np.abs(st.qvel[:, :3]).max(1) < 0.5)  # nearly still after a second
+
+
+def test_anchor_tilt_is_zero_on_the_reference_and_ends_a_lying_robot():
+    """The anchor-tilt termination: off by default, 0 at RSI, > 1 for lying vs upright."""
+    env = make_synthetic_env(2)
+    try:
+        ref = env.source.current()
+        robot = env.robot_state()
+        np.testing.assert_allclose(env.anchor_tilt(robot, ref), 0.0, atol=1e-6)
+        _, reasons = env._failures(robot, ref)
+        assert "anchor_tilt" not in reasons  # off by default
+        lying = _lying_reference(env, [0])  # env 0's reference lies on its back
+        env.cfg = dataclasses.replace(
+            env.cfg, termination=dataclasses.replace(env.cfg.termination, anchor_tilt_threshold=1.0)
+        )
+        tilt = env.anchor_tilt(robot, lying)
+        failed, reasons = env._failures(robot, lying)
+    finally:
+        env.close()
+    assert tilt[0] > 1.3 and tilt[1] < 1e-6  # 90 deg: |g - g'| = sqrt(2)
+    assert reasons["anchor_tilt"].tolist() == [True, False] and failed[0] and not failed[1]
