@@ -1,7 +1,8 @@
 """Per-skill survival: which built-in skills a policy (or the zero action) can track alone.
 
 For every skill, K envs start at frames spread evenly over the clip and play it to its end with
-the deterministic policy (no scheduler, no switching, the training env's failure rules). It
+the deterministic policy (no scheduler, no switching; failure: mean keypoint error 0.5 m, root
+height 0.3 m off, or the torso tilted 60 deg from the reference's, as in training). It
 prints, per skill: the share of starts that reach the clip's end, the mean time survived, and
 the mean root-relative body position error while alive. Use it to find the skill that needs a
 simpler motion or more training before reading Table I numbers.
@@ -27,7 +28,7 @@ from switch_app.motion.manifest import load_library
 from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable
 from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
-from switch_app.sim.env import LyingStartCfg, TrackingEnv
+from switch_app.sim.env import LyingStartCfg, TerminationCfg, TrackingEnv
 
 
 def survival(
@@ -38,12 +39,15 @@ def survival(
     skills: tuple[str, ...] = (),
     first_s: float | None = None,
     lying_std: float = 0.0,
+    anchor_tilt: float | None = 1.0,
 ) -> dict:
     """Return {skill: {completed, survived_s, clip_s, mpbpe}} for K starts per skill.
 
     ``first_s`` limits the starts to a clip's first seconds; ``lying_std`` > 0 scatters the
     joints of starts that lie on the ground (``LyingStartCfg``, as in training) with a
-    fixed seed, so the same starts are drawn for every policy.
+    fixed seed, so the same starts are drawn for every policy. ``anchor_tilt`` is the
+    torso-tilt failure of training (``TerminationCfg.anchor_tilt_threshold``): without it a
+    robot that sits while its reference lies (or the reverse) counts as tracking.
     """
     lib = load_library(lib_name)
     table = FrameTable(lib)
@@ -66,6 +70,7 @@ def survival(
             num_envs=starts,
             seed=0,
             max_episode_s=clip.duration + 1.0,
+            termination=TerminationCfg(anchor_tilt_threshold=anchor_tilt),
         )
         if lying_std > 0:
             cfg = replace(cfg, lying_start=LyingStartCfg(joint_std=lying_std, tilt_std=0.15))
@@ -103,6 +108,12 @@ def main() -> None:
     ap.add_argument(
         "--lying-std", type=float, default=0.0, help="scatter lying starts' joints (rad std)"
     )
+    ap.add_argument(
+        "--anchor-tilt",
+        type=float,
+        default=1.0,
+        help="torso-tilt failure threshold as in training (|g - g_ref|; 0 = off)",
+    )
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if a.policy is None and not a.zero_action:
@@ -114,7 +125,8 @@ def main() -> None:
         policy = Policy.load(a.policy)
         config = torch.load(a.policy, map_location="cpu", weights_only=True).get("config")
     skills = tuple(x for x in a.skills.split(",") if x)
-    res = survival(a.motions, policy, config, a.starts, skills, a.first_s, a.lying_std)
+    tilt = a.anchor_tilt if a.anchor_tilt > 0 else None
+    res = survival(a.motions, policy, config, a.starts, skills, a.first_s, a.lying_std, tilt)
     if a.json:
         print(json.dumps(res, indent=2))
         return
