@@ -50,6 +50,11 @@ class TerminationCfg:
     Without it a robot that stays lying while its reference sits up (mean keypoint error
     0.27 m, root height 6 cm) is not stopped until the reference rises 8 s later, too late
     for the termination penalty to reach the sit-up or for the sampler to blame it."""
+    tilt_grace_steps: int = 25
+    """Steps after a buffer segment (reference ``kappa`` > 0) before the anchor tilt counts
+    again (25 = 0.5 s, the scheduler's ``settle_steps``). A cross-skill hop may turn the
+    reference torso at once (get_up's leaning rise -> kungfu's upright horse stance: 2
+    buffers), and without the grace that edge failed on its first step every time."""
 
 
 @dataclass(frozen=True)
@@ -144,6 +149,8 @@ class TrackingEnv:
         self.action = np.zeros((n, 29))
         self.prev_action = np.zeros((n, 29))
         self.episode_length = np.zeros(n, np.int64)
+        self._since_buffer = np.zeros(n, np.int64)
+        """Policy steps since the reference last was in a buffer segment (tilt grace)."""
         self._models = [self.model] * n  # rollout with skip_checks wants one model per env
         self._out_state = np.zeros((n, cfg.decimation, self._nstate))
         self._out_sens = np.zeros((n, cfg.decimation, self.model.nsensordata))
@@ -278,6 +285,7 @@ class TrackingEnv:
         self.action[ids] = 0.0
         self.prev_action[ids] = 0.0
         self.episode_length[ids] = 0
+        self._since_buffer[ids] = self.cfg.termination.tilt_grace_steps
         self.xfrc[ids] = 0.0
         p = obs_terms.proprio(
             self._subset_state(ids), self.prev_action[ids], self.default_joint_pos, self.cfg.obs
@@ -370,7 +378,9 @@ class TrackingEnv:
         }
         tilt = self.cfg.termination.anchor_tilt_threshold
         if tilt is not None:
-            reasons["anchor_tilt"] = self.anchor_tilt(robot, ref) > tilt
+            self._since_buffer = np.where(ref.kappa > 0, 0, self._since_buffer + 1)
+            settled = self._since_buffer >= self.cfg.termination.tilt_grace_steps
+            reasons["anchor_tilt"] = settled & (self.anchor_tilt(robot, ref) > tilt)
         if bad_state.any():
             self.state[bad_state] = 0.0  # replaced by the reset that follows
         failed = np.logical_or.reduce(list(reasons.values()))

@@ -96,3 +96,19 @@ def test_anchor_tilt_is_zero_on_the_reference_and_ends_a_lying_robot():
         env.close()
     assert tilt[0] > 1.3 and tilt[1] < 1e-6  # 90 deg: |g - g'| = sqrt(2)
     assert reasons["anchor_tilt"].tolist() == [True, False] and failed[0] and not failed[1]
+
+
+def test_anchor_tilt_waits_out_a_buffer_and_the_grace_after_it():
+    env = make_synthetic_env(1)
+    try:
+        term = dataclasses.replace(
+            env.cfg.termination, anchor_tilt_threshold=1.0, tilt_grace_steps=3
+        )
+        env.cfg = dataclasses.replace(env.cfg, termination=term)
+        robot, lying = env.robot_state(), _lying_reference(env, [0])
+        in_buffer = dataclasses.replace(lying, kappa=np.array([2]))
+        seen = [env._failures(robot, in_buffer)[1]["anchor_tilt"][0]]
+        seen += [env._failures(robot, lying)[1]["anchor_tilt"][0] for _ in range(4)]
+    finally:
+        env.close()
+    assert seen == [False, False, False, True, True]  # 3 settled steps after the buffer
