@@ -7,8 +7,11 @@ sampled start frame (BeyondMimic adaptive sampling, HybridRobotics/whole_body_tr
 ``MotionCommand._adaptive_sampling``): each skill is cut into bins of ``bin_s`` seconds, failures
 are counted in the bin where the robot fell, the counts are smoothed by an EMA once per
 iteration, a kernel pulls probability a few bins back (so episodes start *before* the hard
-part), and bins are drawn from that mixed with a uniform share. Edges get the same failure
-weighting. Edges are a plain ``(E, 5)`` int array, so this module needs no graph API.
+part), and bins are drawn from that mixed with a uniform share. Edges are weighted by their
+failure *rate* (EMA of failures over EMA of tries), not the count: with counts, an edge the
+policy cannot pass is drawn more the more it fails, and session 4 saw one such hop (get_up's
+leaning rise -> kungfu's upright stance) take over half of all augmented episodes. Edges
+are a plain ``(E, 5)`` int array, so this module needs no graph API.
 """
 
 from __future__ import annotations
@@ -76,8 +79,10 @@ class AdaptiveTrajectorySampler:
         self.bin_hi = np.maximum((k + 1) * span // nb, self.bin_lo + 1)
         self.bin_fail = np.zeros(len(self.bin_skill))
         self.edge_fail = np.zeros(len(self.edges))
+        self.edge_tries = np.zeros(len(self.edges))
         self._bin_new = np.zeros_like(self.bin_fail)
         self._edge_new = np.zeros_like(self.edge_fail)
+        self._edge_tries_new = np.zeros_like(self.edge_fail)
         self._edge_of = {self._hop(e): k for k, e in enumerate(self.edges)}
         self._update_probs()
 
@@ -85,9 +90,9 @@ class AdaptiveTrajectorySampler:
     def __call__(self, rng: np.random.Generator) -> Trajectory:
         """Draw one trajectory: augmented with probability ``aug_prob``, else single-skill."""
         if len(self.edges) and rng.random() < self.aug_prob:
-            p, i, q, j, n = (
-                int(v) for v in self.edges[rng.choice(len(self.edges), p=self.edge_probs)]
-            )
+            k = int(rng.choice(len(self.edges), p=self.edge_probs))
+            self._edge_tries_new[k] += 1
+            p, i, q, j, n = (int(v) for v in self.edges[k])
             lead = int(rng.integers(self.lead_steps[0], self.lead_steps[1] + 1))
             return augmented_trajectory(self.table, p, i, q, j, n, lead)
         b = int(rng.choice(len(self.bin_skill), p=self.bin_probs))
@@ -123,8 +128,10 @@ class AdaptiveTrajectorySampler:
         a = self.cfg.ema_alpha
         self.bin_fail = (1 - a) * self.bin_fail + a * self._bin_new
         self.edge_fail = (1 - a) * self.edge_fail + a * self._edge_new
+        self.edge_tries = (1 - a) * self.edge_tries + a * self._edge_tries_new
         self._bin_new[:] = 0
         self._edge_new[:] = 0
+        self._edge_tries_new[:] = 0
         self._update_probs()
 
     def _update_probs(self) -> None:
@@ -132,7 +139,12 @@ class AdaptiveTrajectorySampler:
         self.bin_probs = _mix(
             self._smoothed_bin_fail() if on else None, len(self.bin_fail), self.cfg
         )
-        self.edge_probs = _mix(self.edge_fail if on else None, len(self.edges), self.cfg)
+        self.edge_probs = _mix(self.edge_fail_rate() if on else None, len(self.edges), self.cfg)
+
+    def edge_fail_rate(self) -> np.ndarray:
+        """(E,) EMA failures per EMA try of each edge, in [0, 1] (0 for edges not yet tried)."""
+        rate = self.edge_fail / np.maximum(self.edge_tries, 1e-9)
+        return np.clip(np.where(self.edge_tries > 0, rate, 0.0), 0.0, 1.0)
 
     def _smoothed_bin_fail(self) -> np.ndarray:
         """Apply the look-back kernel within each skill: w[b] = sum_k decay^k fail[b + k]."""
@@ -148,11 +160,17 @@ class AdaptiveTrajectorySampler:
     # --- state (checkpoints) -----------------------------------------------------------------
     def state_dict(self) -> dict:
         """Return the EMA failure counts (numpy arrays)."""
-        return {"bin_fail": self.bin_fail.copy(), "edge_fail": self.edge_fail.copy()}
+        return {
+            "bin_fail": self.bin_fail.copy(),
+            "edge_fail": self.edge_fail.copy(),
+            "edge_tries": self.edge_tries.copy(),
+        }
 
     def load_state_dict(self, state: dict) -> None:
         """Restore EMA failure counts saved by ``state_dict`` (shapes must match)."""
-        for key in ("bin_fail", "edge_fail"):
+        for key in ("bin_fail", "edge_fail", "edge_tries"):
+            if key == "edge_tries" and key not in state:  # saved before tries were counted:
+                state = {**state, key: np.asarray(state["edge_fail"]) > 0}  # one try each
             v = np.asarray(state[key], dtype=np.float64)
             if v.shape != getattr(self, key).shape:
                 raise ValueError(

@@ -76,6 +76,27 @@ def test_augmented_start_lead_and_edge_failures(table):
     assert np.allclose(s.bin_probs, 1 / 6)
 
 
+def test_edges_are_weighted_by_failure_rate_not_count(table):
+    """An edge failing every try does not take over because it is drawn more (session 4)."""
+    s = make(table, uniform_ratio=0.0)
+    s.aug_prob = 1.0
+    rng = np.random.default_rng(2)
+    hop = {31: 0, 21: 1}
+    for _ in range(200):  # edge 0 always fails; edge 1 every other try
+        t = s(rng)
+        k = hop[t.transition]
+        if k == 0 or rng.random() < 0.5:
+            s.record_failure(t, t.transition + 1)
+    s.update()  # ema_alpha 1: this iteration's counts
+    rate = s.edge_fail_rate()
+    assert rate[0] == pytest.approx(1.0) and 0.35 < rate[1] < 0.65
+    assert s.edge_probs[0] / s.edge_probs[1] == pytest.approx(rate[0] / rate[1])
+    state = s.state_dict()
+    s2 = make(table, uniform_ratio=0.0)
+    s2.load_state_dict(state)  # a resumed run draws edges as the saved one did
+    np.testing.assert_allclose(s2.edge_probs, s.edge_probs)
+
+
 def test_buffers_off_zeroes_buffer_counts_and_bad_edges_are_refused(table):
     s = AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(), 0.02, buffers=False)
     assert s.edges[:, 4].tolist() == [0, 0]
