@@ -77,6 +77,10 @@ class LyingStartCfg:
     drops onto its back in the first steps."""
     max_up_z: float = 0.5
     """A reference counts as lying when its root's up axis has world z below this."""
+    settle_steps: int = 25
+    """Policy steps after a perturbed reset during which the keypoint and tilt terminations
+    wait (25 = 0.5 s): the lift and tilt alone put the mean keypoint error at 0.3-0.6 m, and
+    without the wait 41 % of these episodes ended on their first step."""
 
 
 @dataclass(frozen=True)
@@ -151,6 +155,8 @@ class TrackingEnv:
         self.episode_length = np.zeros(n, np.int64)
         self._since_buffer = np.zeros(n, np.int64)
         """Policy steps since the reference last was in a buffer segment (tilt grace)."""
+        self._settle_left = np.zeros(n, np.int64)
+        """Policy steps left before a perturbed lying start can fail on keypoints or tilt."""
         self._models = [self.model] * n  # rollout with skip_checks wants one model per env
         self._out_state = np.zeros((n, cfg.decimation, self._nstate))
         self._out_sens = np.zeros((n, cfg.decimation, self.model.nsensordata))
@@ -221,19 +227,17 @@ class TrackingEnv:
         qvel = np.concatenate([ref.body_lin_vel_w[ids, 0], ang_b, ref.joint_vel[ids]], 1)
         if self.cfg.init_noise > 0:
             qpos[:, 7:] += self.rng.normal(0, self.cfg.init_noise, qpos[:, 7:].shape)
-        qpos, qvel = qpos.astype(np.float64), qvel.astype(np.float64)
-        if self.cfg.lying_start.joint_std > 0:
-            self._perturb_lying(qpos, qvel)
-        return qpos, qvel
+        return qpos.astype(np.float64), qvel.astype(np.float64)
 
-    def _perturb_lying(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """Scatter the limbs and tilt the root of rows whose pose lies on the ground (in place)."""
+    def perturb_lying(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """Scatter the limbs and tilt the root of rows whose pose lies on the ground (in place).
+
+        Returns the (M,) bool mask of perturbed rows (none while ``lying_start`` is off).
+        """
         c = self.cfg.lying_start
         up_z = 1.0 - 2.0 * (qpos[:, 4] ** 2 + qpos[:, 5] ** 2)  # world z of the root's z axis
-        rows = np.flatnonzero(up_z < c.max_up_z)
-        if len(rows) == 0:
-            return
-        for r in rows:
+        lying = (up_z < c.max_up_z) & (c.joint_std > 0)
+        for r in np.flatnonzero(lying):
             for _ in range(_LYING_TRIES):
                 q = qpos[r].copy()
                 q[7:] = np.clip(
@@ -254,6 +258,7 @@ class TrackingEnv:
             else:  # limbs kept intersecting: start from the clean pose, only lifted
                 qpos[r, 2] += c.lift
             qvel[r] = 0.0
+        return lying
 
     def _penetration(self, qpos: np.ndarray) -> tuple[float, float]:
         """Return how deep a pose goes into the floor and into itself, m (0 if it does not)."""
@@ -281,6 +286,8 @@ class TrackingEnv:
         self.source.reset(ids)
         ref = self.source.current()
         qpos, qvel = self.reference_qpos_qvel(ref, ids)
+        lying = self.perturb_lying(qpos, qvel)
+        self._settle_left[ids] = np.where(lying, self.cfg.lying_start.settle_steps, 0)
         self.set_state(ids, qpos, qvel)
         self.action[ids] = 0.0
         self.prev_action[ids] = 0.0
@@ -371,8 +378,10 @@ class TrackingEnv:
         err = self.tracking_errors(robot, ref)["mpbpe"]
         height = np.abs(robot.root_pos_w[:, 2] - ref.root_pos_w[:, 2])
         bad_state = ~np.all(np.isfinite(self.state), axis=1)
+        settling = self._settle_left > 0
+        self._settle_left = np.maximum(self._settle_left - 1, 0)
         reasons = {
-            "body_pos": err > self.termination_threshold,
+            "body_pos": ~settling & (err > self.termination_threshold),
             "root_height": height > self.cfg.termination.root_height_threshold,
             "nan": bad_state,
         }
@@ -380,6 +389,7 @@ class TrackingEnv:
         if tilt is not None:
             self._since_buffer = np.where(ref.kappa > 0, 0, self._since_buffer + 1)
             settled = self._since_buffer >= self.cfg.termination.tilt_grace_steps
+            settled &= ~settling
             reasons["anchor_tilt"] = settled & (self.anchor_tilt(robot, ref) > tilt)
         if bad_state.any():
             self.state[bad_state] = 0.0  # replaced by the reset that follows

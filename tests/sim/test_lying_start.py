@@ -33,6 +33,7 @@ def test_only_lying_rows_are_perturbed_within_limits():
         cfg = LyingStartCfg(joint_std=0.3, tilt_std=0.2, lift=0.08)
         env.cfg = dataclasses.replace(env.cfg, lying_start=cfg)
         q, v = env.reference_qpos_qvel(ref, ids)
+        assert env.perturb_lying(q, v).tolist() == [True, True, False, False]
     finally:
         env.close()
     np.testing.assert_array_equal(q[2:], clean_q[2:])  # standing rows untouched
@@ -49,7 +50,8 @@ def test_off_by_default():
     env = make_synthetic_env(2)
     try:
         ref = _lying_reference(env, [0, 1])
-        q, _ = env.reference_qpos_qvel(ref, np.arange(2))
+        q, v = env.reference_qpos_qvel(ref, np.arange(2))
+        assert not env.perturb_lying(q, v).any()
     finally:
         env.close()
     assert EnvCfg().lying_start.joint_std == 0.0
@@ -112,3 +114,26 @@ def test_anchor_tilt_waits_out_a_buffer_and_the_grace_after_it():
     finally:
         env.close()
     assert seen == [False, False, False, True, True]  # 3 settled steps after the buffer
+
+
+def test_perturbed_lying_starts_get_time_to_settle_before_they_can_fail():
+    """The lift and tilt alone exceed the keypoint threshold; the first 0.5 s cannot fail."""
+    lib = builtin_library()
+    table = FrameTable(lib)
+    s = [c.name for c in lib.clips].index("get_up")
+    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, s, 0), 16)
+    lying = LyingStartCfg(0.2, 0.15, settle_steps=25)
+    cfg = EnvCfg(num_envs=16, auto_reset=False, lying_start=lying, seed=5)
+    env = TrackingEnv(cfg, player)
+    try:
+        start_err = env.tracking_errors(env.robot_state(), env.source.current())["mpbpe"]
+        failed_early = np.zeros(16, bool)
+        for _ in range(25):
+            _, _, done, extras = env.step(np.zeros((16, 29)))
+            failed_early |= done & ~extras["time_outs"]
+        after = extras["errors"]["mpbpe"]
+    finally:
+        env.close()
+    assert (start_err > env.termination_threshold).any()  # would have failed at once
+    assert not failed_early.any()
+    assert np.median(after) < np.median(start_err)  # PD pulls the limbs back meanwhile
