@@ -49,11 +49,14 @@ class GraphCfg:
     """``linear`` rule only: gaps up to this distance get no buffer nodes (d units)."""
     max_buffer_nodes: int = 10
     """Cap on buffer nodes per cross-skill edge (steps; 10 steps = 0.2 s at 50 fps)."""
-    switch_penalty: float = 30.0
+    switch_penalty: float = 100.0
     """lambda_sw: deployment cost added to every cross-skill hop (in consecutive-step units,
-    as c = 1 per consecutive edge). 30 (0.6 s of frames): with 10, Graph-Search from lying
-    to walk made 7 hops bouncing between lie_down and get_up frames; with 30 it is
-    get_up -> kungfu squat -> walk in 3 hops."""
+    as c = 1 per consecutive edge). 100 (2 s of frames): a hop must save more than 2 s of a
+    skill's own frames. With 10, Graph-Search from lying to walk made 7 hops bouncing between
+    lie_down and get_up frames; with 30 it left get_up mid-rise through kungfu's horse stance
+    and kick's last frames (two hops in 0.1 s), which the session-4 policy fails: push
+    recovery 0 / 10 at 30, 3 / 10 stood up and resumed the kick at 100 (levels SSR 80 / 80 /
+    55 % at 30, 90 / 75 / 55 % at 100, n = 20)."""
     count_buffer_steps: bool = True
     """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
     costs 1 like a consecutive step) when True, and d + lambda_sw when False."""
