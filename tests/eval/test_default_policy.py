@@ -20,10 +20,10 @@ DEFAULT = paths.POLICIES_DIR / "default" / "checkpoint.pt"
 
 pytestmark = pytest.mark.skipif(not DEFAULT.is_file(), reason=f"{DEFAULT} is not there")
 
-HELD = ("stand", "kungfu")
-"""Skills the shipped policy switches into from stand and holds to their end in every
-evaluation so far (``benchmarks/skill_survival.py``: 100 % of starts). lie_down also completes
-there, but live the scheduler still e-stops it once or more while it lies back."""
+HELD = ("stand", "kungfu", "kick", "lie_down")
+"""Skills the shipped policy (v8, session 4) switches into from stand live and plays to their
+end without a fall or an e-stop. walk and dance do too (13 s each, left out for time); the
+session-3 policy held only stand and kungfu (its lie_down was e-stopped three times)."""
 
 
 @pytest.mark.parametrize("skill", HELD)
@@ -36,3 +36,13 @@ def test_default_policy_switches_from_stand_and_plays_the_skill_through(skill):
     assert result.success, (result.failed_at, result.marks)
     assert result.falls == 0 and result.estops == 0
     assert result.duration > clip_s  # the whole clip was played, not just reached
+
+
+def test_default_policy_gets_up_from_lying_and_stands():
+    """get_up from its first (lying) frame, commanded to stand: the whole get-up, then stand."""
+    plan = TrialPlan("easy", 0, "get_up", 0, ("stand",))
+    clip_s = builtin_library()["get_up"].duration
+    cfg = TrialCfg(settle_s=0.5, timeout_s=clip_s + 2.0, hold_s=2.0, series_trials=0)
+    result = run_task(TrialTask(PolicySpec("default", str(DEFAULT)), plan, cfg))
+    assert result.success and result.stood_up, (result.failed_at, result.marks)
+    assert result.estops == 0
