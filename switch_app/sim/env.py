@@ -22,7 +22,7 @@ from switch_app.sim import observations as obs_terms
 from switch_app.sim import prior as prior_terms
 from switch_app.sim.model import build_env_model
 from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
-from switch_app.sim.state import RobotState, to_local
+from switch_app.sim.state import RobotState, gravity_b, to_local
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _LYING_TRIES = 10
@@ -235,7 +235,7 @@ class TrackingEnv:
         Returns the (M,) bool mask of perturbed rows (none while ``lying_start`` is off).
         """
         c = self.cfg.lying_start
-        up_z = 1.0 - 2.0 * (qpos[:, 4] ** 2 + qpos[:, 5] ** 2)  # world z of the root's z axis
+        up_z = -gravity_b(qpos[:, 3:7])[:, 2]  # world z of the root's z axis
         lying = (up_z < c.max_up_z) & (c.joint_std > 0)
         for r in np.flatnonzero(lying):
             for _ in range(_LYING_TRIES):
@@ -399,9 +399,8 @@ class TrackingEnv:
     def anchor_tilt(self, robot: RobotState, ref: ReferenceFrame) -> np.ndarray:
         """(N,) distance between the gravity directions seen by robot and reference anchor."""
         k = self._anchor
-        down = np.array([0.0, 0.0, -1.0])
-        g_robot = quat_rotate(quat_conj(robot.body_quat_w[:, k]), down)
-        g_ref = quat_rotate(quat_conj(ref.body_quat_w[:, k].astype(np.float64)), down)
+        g_robot = gravity_b(robot.body_quat_w[:, k])
+        g_ref = gravity_b(ref.body_quat_w[:, k].astype(np.float64))
         return np.linalg.norm(g_robot - g_ref, axis=-1)
 
     def tracking_errors(self, robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndarray]:
