@@ -168,9 +168,9 @@ class AdaptiveTrajectorySampler:
 
     def load_state_dict(self, state: dict) -> None:
         """Restore EMA failure counts saved by ``state_dict`` (shapes must match)."""
+        if "edge_tries" not in state:  # saved before tries were counted: one per failing edge
+            state = {**state, "edge_tries": np.asarray(state["edge_fail"]) > 0}
         for key in ("bin_fail", "edge_fail", "edge_tries"):
-            if key == "edge_tries" and key not in state:  # saved before tries were counted:
-                state = {**state, key: np.asarray(state["edge_fail"]) > 0}  # one try each
             v = np.asarray(state[key], dtype=np.float64)
             if v.shape != getattr(self, key).shape:
                 raise ValueError(
