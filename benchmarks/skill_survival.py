@@ -28,7 +28,11 @@ from switch_app.motion.manifest import load_library
 from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable
 from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
-from switch_app.sim.env import LyingStartCfg, TerminationCfg, TrackingEnv
+from switch_app.sim.env import TerminationCfg, TrackingEnv
+from switch_app.train.config import PRESETS
+
+TRAIN_LYING = PRESETS["switch"]().env.lying_start
+"""Lying-start perturbation of the training preset (tilt, lift, settle time)."""
 
 
 def survival(
@@ -72,8 +76,8 @@ def survival(
             max_episode_s=clip.duration + 1.0,
             termination=TerminationCfg(anchor_tilt_threshold=anchor_tilt),
         )
-        if lying_std > 0:
-            cfg = replace(cfg, lying_start=LyingStartCfg(joint_std=lying_std, tilt_std=0.15))
+        if lying_std > 0:  # the training preset's perturbation, with this joint spread
+            cfg = replace(cfg, lying_start=replace(TRAIN_LYING, joint_std=lying_std))
         env = TrackingEnv(cfg, player)
         obs = env.reset_all()
         alive = np.ones(starts, bool)
