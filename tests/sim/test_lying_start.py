@@ -24,6 +24,16 @@ def _lying_reference(env: TrackingEnv, rows: list[int]):
     return dataclasses.replace(ref, root_quat_w=quat, body_quat_w=body)
 
 
+def _get_up_env(num_envs: int, lying: LyingStartCfg, seed: int) -> TrackingEnv:
+    """Built-in get_up from its first (lying) frame in every env, no auto-reset (close it)."""
+    lib = builtin_library()
+    table = FrameTable(lib)
+    s = [c.name for c in lib.clips].index("get_up")
+    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, s, 0), num_envs)
+    cfg = EnvCfg(num_envs=num_envs, auto_reset=False, lying_start=lying, seed=seed)
+    return TrackingEnv(cfg, player)
+
+
 def test_only_lying_rows_are_perturbed_within_limits():
     env = make_synthetic_env(4)
     try:
@@ -60,12 +70,7 @@ def test_off_by_default():
 
 def test_perturbed_get_up_start_drops_onto_the_back_and_settles():
     """From get_up's first frame, scattered limbs and a lifted root fall back to the floor."""
-    lib = builtin_library()
-    table = FrameTable(lib)
-    s = [c.name for c in lib.clips].index("get_up")
-    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, s, 0), 8)
-    cfg = EnvCfg(num_envs=8, auto_reset=False, lying_start=LyingStartCfg(0.3, 0.2), seed=3)
-    env = TrackingEnv(cfg, player)
+    env = _get_up_env(8, LyingStartCfg(0.3, 0.2), seed=3)
     try:
         start = env.robot_state().qpos.copy()
         for _ in range(50):  # 1 s of PD on the (near-still) reference
@@ -118,13 +123,7 @@ def test_anchor_tilt_waits_out_a_buffer_and_the_grace_after_it():
 
 def test_perturbed_lying_starts_get_time_to_settle_before_they_can_fail():
     """The lift and tilt alone exceed the keypoint threshold; the first 0.5 s cannot fail."""
-    lib = builtin_library()
-    table = FrameTable(lib)
-    s = [c.name for c in lib.clips].index("get_up")
-    player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, s, 0), 16)
-    lying = LyingStartCfg(0.2, 0.15, settle_steps=25)
-    cfg = EnvCfg(num_envs=16, auto_reset=False, lying_start=lying, seed=5)
-    env = TrackingEnv(cfg, player)
+    env = _get_up_env(16, LyingStartCfg(0.2, 0.15, settle_steps=25), seed=5)
     try:
         start_err = env.tracking_errors(env.robot_state(), env.source.current())["mpbpe"]
         failed_early = np.zeros(16, bool)
