@@ -12,15 +12,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from switch_app import paths
+from switch_app.atomic import atomic_write
 from switch_app.graph.build import build_graph
 from switch_app.graph.config import GraphCfg
 from switch_app.graph.skill_graph import SkillGraph
@@ -70,7 +69,6 @@ def _checksum(arrays: dict[str, np.ndarray]) -> str:
 def save_graph(graph: SkillGraph, path: Path) -> None:
     """Write a graph to ``path`` atomically (temp file in the same folder + os.replace)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {name: getattr(graph, name) for name in _ARRAYS}
     meta = {
         "format_version": FORMAT_VERSION,
@@ -80,14 +78,8 @@ def save_graph(graph: SkillGraph, path: Path) -> None:
         "cfg": graph.cfg.to_json(),
         "checksum": _checksum(arrays),
     }
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path) as fh:
+        np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
 
 
 class GraphCacheError(ValueError):

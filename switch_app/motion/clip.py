@@ -13,12 +13,12 @@ state, per-foot contact labels, body names and a schema version.
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
+
+from switch_app.atomic import atomic_write
 
 SCHEMA_VERSION = 1
 NUM_JOINTS = 29
@@ -149,25 +149,17 @@ class MotionClip:
 def save_clip(clip: MotionClip, path: Path) -> None:
     """Write a clip to ``path`` (.npz) atomically: temp file in the same folder + rename."""
     clip.validate(str(path))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {f: getattr(clip, f) for f in _ARRAY_FIELDS}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(
-                fh,
-                schema_version=np.array(SCHEMA_VERSION),
-                name=np.array(clip.name),
-                fps=np.array([clip.fps]),
-                body_names=np.array(clip.body_names),
-                tags=np.array(clip.tags, dtype=str),
-                **arrays,
-            )
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_write(path) as fh:
+        np.savez_compressed(
+            fh,
+            schema_version=np.array(SCHEMA_VERSION),
+            name=np.array(clip.name),
+            fps=np.array([clip.fps]),
+            body_names=np.array(clip.body_names),
+            tags=np.array(clip.tags, dtype=str),
+            **arrays,
+        )
 
 
 def load_clip(path: Path) -> MotionClip:

@@ -20,12 +20,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from switch_app.atomic import atomic_write
 from switch_app.robot.g1 import RobotCfg
 
 FORMAT = "switch-policy-checkpoint"
@@ -64,16 +64,8 @@ def plain(obj: object) -> object:
 def save_checkpoint(path: Path, payload: dict) -> Path:
     """Write ``payload`` to ``path`` atomically (temp file in the same folder + os.replace)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with atomic_write(path) as f:
+        torch.save(payload, f)
     return path
 
 

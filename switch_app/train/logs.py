@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 from pathlib import Path
 
 import numpy as np
+
+from switch_app.atomic import atomic_write
 
 
 def read_log(path: Path) -> list[dict]:
@@ -33,12 +34,10 @@ def truncate_log(path: Path, iteration: int) -> list[dict]:
         reader = csv.DictReader(f)
         fields, rows = reader.fieldnames or [], list(reader)
     keep = [r for r in rows if float(r["iteration"]) <= iteration]
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "w", newline="") as f:
+    with atomic_write(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields)
         w.writeheader()
         w.writerows(keep)
-    os.replace(tmp, path)
     return read_log(path)
 
 
@@ -57,12 +56,10 @@ def append_row(path: Path, row: dict, new: bool) -> None:
             extra = [k for k in row if k not in old]
             rows = list(reader) if extra else []
         if extra:
-            tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-            with open(tmp, "w", newline="") as f:
+            with atomic_write(path, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=old + extra, restval="")
                 w.writeheader()
                 w.writerows(rows)
-            tmp.replace(path)
         fields = old + extra
     with open(path, "w" if new else "a", newline="") as f:
         w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore", restval="")

@@ -1,0 +1,35 @@
+"""Atomic file writes: a temp file in the target's folder, renamed over it (lowest layer).
+
+Caches, clips, fallen states, checkpoints and logs are all written this way, so a crash or a
+full disk mid-write leaves the old file (or none), never a truncated one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+
+@contextlib.contextmanager
+def atomic_write(path: Path, mode: str = "wb", **open_kwargs) -> Iterator[IO]:
+    """Yield a file open on a temp file next to ``path``; replace ``path`` with it on success.
+
+    The folder is created if needed. On an exception the temp file is removed and ``path``
+    is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode, **open_kwargs) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,27 @@
+"""atomic_write: the target is replaced whole or left as it was."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from switch_app.atomic import atomic_write
+
+
+def test_replaces_the_file_and_creates_its_folder(tmp_path: Path):
+    path = tmp_path / "sub" / "f.txt"
+    with atomic_write(path, "w") as f:
+        f.write("one")
+    with atomic_write(path, "w") as f:
+        f.write("two")
+    assert path.read_text() == "two" and [p.name for p in path.parent.iterdir()] == ["f.txt"]
+
+
+def test_an_error_mid_write_keeps_the_old_file_and_no_temp(tmp_path: Path):
+    path = tmp_path / "f.bin"
+    path.write_bytes(b"old")
+    with pytest.raises(RuntimeError), atomic_write(path) as f:
+        f.write(b"half")
+        raise RuntimeError("disk full")
+    assert path.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["f.bin"]
