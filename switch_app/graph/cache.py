@@ -25,8 +25,9 @@ from switch_app.graph.config import GraphCfg
 from switch_app.graph.skill_graph import SkillGraph
 from switch_app.motion.library import MotionLibrary
 
-FORMAT_VERSION = 1
-"""Bump when the stored arrays or their meaning change: old files then miss."""
+FORMAT_VERSION = 2
+"""Bump when the stored arrays or their meaning change: old files then miss (2: the lying-safe
+heading of ``features.yaw_from_quat_wxyz``)."""
 
 _ARRAYS = (
     "skill_offsets",

@@ -36,20 +36,39 @@ def feature_dim(num_bodies: int | None = None) -> int:
 
 
 def yaw_from_quat_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
-    """Return the heading (yaw about world z, rad) of wxyz quaternions (..., 4) -> (...)."""
+    """Return the heading (yaw about world z, rad) of wxyz quaternions (..., 4) -> (...).
+
+    The heading is the direction of the horizontal part of ``(1 - u^2) x_b - u z_b``, with
+    ``x_b``, ``z_b`` the body x and z axes in the world and ``u`` the world z of ``x_b``. Upright
+    (u = 0) that is the yaw of ``x_b``. Lying on the back (u -> 1) or the front (u -> -1)
+    ``x_b`` is nearly vertical and its yaw is set by a few degrees of roll: measured after
+    500 N pushes, the reference the scheduler laid on the fallen robot by that yaw was turned
+    50-90 deg from it (session 5). There the heading comes from the body's long axis ``z_b``
+    instead: where the robot faced before it tipped over, on its back or its front. Pure pitch
+    keeps the yaw exactly at any angle; the heading is well defined unless the body is near
+    upside down (body z pointing down).
+    """
     w, x, y, z = np.moveaxis(quat_wxyz, -1, 0)
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    u = 2.0 * (x * z - w * y)  # world z of the body x axis
+    c = 1.0 - u * u
+    hx = c * (1.0 - 2.0 * (y * y + z * z)) - u * 2.0 * (x * z + w * y)
+    hy = c * 2.0 * (x * y + w * z) - u * 2.0 * (y * z - w * x)
+    return np.arctan2(hy, hx)
 
 
 def local_body_positions(
-    root_pos_w: np.ndarray, root_quat_w: np.ndarray, body_pos_w: np.ndarray
+    root_pos_w: np.ndarray,
+    root_quat_w: np.ndarray,
+    body_pos_w: np.ndarray,
+    heading_offset: float = 0.0,
 ) -> np.ndarray:
     """Express body positions (T, K, 3) in the root's heading frame at floor level.
 
     Subtracts the root's x-y (not z) and rotates by the inverse root yaw, so the result is
-    invariant to global x-y translation and yaw; heights stay absolute.
+    invariant to global x-y translation and yaw; heights stay absolute. ``heading_offset``
+    (rad) turns that frame about z: the features of the same state read with another heading.
     """
-    yaw = yaw_from_quat_wxyz(root_quat_w)  # (T,)
+    yaw = yaw_from_quat_wxyz(root_quat_w) + heading_offset  # (T,)
     c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
     dx = body_pos_w[..., 0] - root_pos_w[:, None, 0]
     dy = body_pos_w[..., 1] - root_pos_w[:, None, 1]
@@ -64,9 +83,11 @@ def local_features(
     joint_vel: np.ndarray,
     body_pos_w: np.ndarray,
     cfg: GraphCfg,
+    heading_offset: float = 0.0,
 ) -> np.ndarray:
     """Return (T, D) features of root (T, 3) + (T, 4) wxyz, joints (T, 29), bodies (T, K, 3)."""
-    p = local_body_positions(root_pos_w, root_quat_w, body_pos_w).reshape(len(joint_pos), -1)
+    p = local_body_positions(root_pos_w, root_quat_w, body_pos_w, heading_offset)
+    p = p.reshape(len(joint_pos), -1)
     return np.concatenate(
         [cfg.joint_pos_scale * joint_pos, cfg.joint_vel_scale * joint_vel, cfg.body_pos_scale * p],
         axis=1,
@@ -127,15 +148,26 @@ class StateFeaturizer:
         self.data = mujoco.MjData(model)
         self.body_ids = g1.body_ids(model, tracked_bodies())
 
-    def __call__(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        """Return the (D,) feature of qpos (36,) (root pos, wxyz quat, joints) and qvel (35,)."""
+    def __call__(
+        self, qpos: np.ndarray, qvel: np.ndarray, heading_offset: float = 0.0
+    ) -> np.ndarray:
+        """Return the (D,) feature of qpos (36,) (root pos, wxyz quat, joints) and qvel (35,).
+
+        ``heading_offset`` (rad) reads the body positions in the heading frame turned by it.
+        """
         qpos = np.asarray(qpos, np.float64)
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         body = self.data.xpos[self.body_ids][None]  # (1, K, 3)
         joint_vel = np.asarray(qvel, np.float64)[6:][None]  # free joint: 3 lin + 3 ang first
         return local_features(
-            qpos[None, :3], qpos[None, 3:7], qpos[None, 7:], joint_vel, body, self.cfg
+            qpos[None, :3],
+            qpos[None, 3:7],
+            qpos[None, 7:],
+            joint_vel,
+            body,
+            self.cfg,
+            heading_offset,
         )[0]
 
 

@@ -21,6 +21,7 @@ GraphCfg, ``build_graph``; reproduce with ``benchmarks/bench_scheduler.py --thre
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 from switch_app.graph.planners import PlannerCfg
@@ -106,6 +107,13 @@ class SchedulerCfg:
     """Entry distance accepted when planning recovery from a stationary state (d units),
     instead of B: the largest gap a graph hop bridges with buffers (built-in max 30.1), which
     the policy was trained on."""
+    recovery_headings: tuple[float, ...] = (0.0, 0.5 * math.pi, math.pi, -0.5 * math.pi)
+    """Heading offsets (rad) a recovery entry tries; the one whose nearest entry is closest
+    wins, and the reference is laid on the robot turned by it. A robot on its side or front
+    matches the library's lying-on-the-back frames only with its long axis along theirs,
+    which its heading (the direction it faced before it tipped) does not give: measured after
+    500 N pushes (session 5), side and front landings met get_up's reference 70-100 and
+    140-180 deg away from their own long axis."""
     max_events: int = 1000
     """Events kept between two ``drain_events`` calls (oldest dropped)."""
 

@@ -25,6 +25,7 @@ recovery skill's prefix) and replans to T_cmd once there.
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from collections import deque
 
@@ -94,6 +95,10 @@ class OnlineScheduler:
         self._estop_requested = False
         self._t, self._tick, self._latency_ms = 0.0, 0, 0.0
         self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self._heading_offset = 0.0
+        """Heading offset (rad) the last installed plan was laid on the robot with."""
+        self._x_offset = 0.0
+        """Heading offset (rad) the last ``_measure`` read the robot's body positions with."""
         self._start: tuple[str, int] | None = None
         self.reset(np.zeros(1, np.int64))
 
@@ -214,8 +219,20 @@ class OnlineScheduler:
         return True
 
     def _measure(self) -> np.ndarray:
-        """Return the robot's features and update sim against the current target."""
-        x = self.featurizer(*self._last)
+        """Return the robot's features and update sim against the current target.
+
+        While recovering, the body positions are read in the reference's heading frame, not
+        the robot's own: a recovery entry may lay the reference turned against the robot's
+        heading (``SchedulerCfg.recovery_headings``), and the robot's heading turns as it
+        rolls onto its back. Otherwise (and whenever the robot follows its reference) the two
+        agree and this is the paper's d.
+        """
+        self._x_offset = 0.0
+        if self._recovering:
+            ref_yaw = float(yaw_of(self.player.current().root_quat_w[0].astype(np.float64)))
+            d = ref_yaw - float(yaw_of(self._last[0][3:7]))
+            self._x_offset = float(np.arctan2(np.sin(d), np.cos(d)))
+        x = self.featurizer(*self._last, heading_offset=self._x_offset)
         self._sim = float(feature_distance(self.graph.features[self.player.frame], x, self.weights))
         return x
 
@@ -250,22 +267,37 @@ class OnlineScheduler:
         fresh = trigger in ("init", "recovery")  # no reference to stay continuous with
         target = self._drift_target(trigger)
         qpos = self._last[0]
-        req = PlanRequest(
-            trigger=trigger,
-            x=x,
-            robot_xy=qpos[:2],
-            robot_yaw=float(yaw_of(qpos[3:7])),
-            robot_height=float(qpos[2]),
-            target=target,
-            cmd_target=self._target,
-            current=-1 if fresh else self.player.frame_node(self.graph.num_frames),
-            current_transform=self.player.transform(),
-            planner=self._planner,
-            limit=self.cfg.recovery_max_entry if trigger == "recovery" else self.cfg.B,
-        )
-        res = self.planning.plan(req)
-        if res.track is None:
+        res, latency = None, 0.0
+        if trigger == "recovery":  # from rest: try each heading (a side or front landing)
+            tries = [
+                (o, self.featurizer(*self._last, heading_offset=o))
+                for o in self.cfg.recovery_headings
+            ]
+        else:  # x as measured, in the heading _measure read it with
+            tries = [(self._x_offset, x)]
+        for offset, x_o in tries:
+            req = PlanRequest(
+                trigger=trigger,
+                x=x_o,
+                robot_xy=qpos[:2],
+                robot_yaw=float(yaw_of(qpos[3:7])) + offset,
+                robot_height=float(qpos[2]),
+                target=target,
+                cmd_target=self._target,
+                current=-1 if fresh else self.player.frame_node(self.graph.num_frames),
+                current_transform=self.player.transform(),
+                planner=self._planner,
+                limit=self.cfg.recovery_max_entry if trigger == "recovery" else self.cfg.B,
+            )
+            tried = self.planning.plan(req)
+            latency += tried.latency_ms
+            if tried.track is not None and (
+                res is None or tried.decision.similarity < res.decision.similarity
+            ):
+                res, self._heading_offset = tried, offset
+        if res is None:
             return False
+        res = dataclasses.replace(res, latency_ms=latency)
         if res.two_stage:
             self._stage = res.track.target
             self._emit("two_stage", recovery_target=self._stage.key, target=self._target.key)
@@ -308,7 +340,12 @@ class OnlineScheduler:
         self._estop, self._recovering = None, True
         x = self._measure()
         if self._replan("recovery", x):
-            self._emit("recovery_started", reason=est.reason, target=self._target.key)
+            self._emit(
+                "recovery_started",
+                reason=est.reason,
+                target=self._target.key,
+                heading_offset=self._heading_offset,
+            )
             return
         self._estop, self._recovering = est, False
         est.retry_at = self._t + self.cfg.replan_cooldown_s

@@ -68,10 +68,37 @@ def test_terms_sum_to_d_and_scales_weight_them(clip):
     assert float(d) == pytest.approx(expect)
 
 
-def test_yaw_from_quat():
-    # Intrinsic yaw-pitch-roll (ZYX): the heading is the first angle.
-    q = xyzw_to_wxyz(Rotation.from_euler("ZYX", [0.7, 0.2, -0.1]).as_quat())
-    assert yaw_from_quat_wxyz(q) == pytest.approx(0.7)
+def _zyx(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    return xyzw_to_wxyz(Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_quat())
+
+
+@pytest.mark.parametrize("pitch", [0.0, 0.4, -0.4, 1.5, -1.5, np.pi / 2, -np.pi / 2])
+def test_yaw_from_quat_is_the_facing_direction_at_any_pitch(pitch):
+    # Intrinsic yaw-pitch-roll (ZYX) without roll: the heading is the first angle, also lying
+    # flat on the back (pitch -pi/2) or the front (+pi/2), where the body x axis is vertical.
+    assert yaw_from_quat_wxyz(_zyx(0.7, pitch, 0.0)) == pytest.approx(0.7, abs=1e-9)
+
+
+def test_yaw_from_quat_of_small_tilts_is_close_to_the_euler_yaw():
+    assert yaw_from_quat_wxyz(_zyx(0.7, 0.2, -0.1)) == pytest.approx(0.7, abs=0.03)
+
+
+@pytest.mark.parametrize("pitch", [-np.pi / 2 + 0.05, np.pi / 2 - 0.05])
+def test_yaw_from_quat_of_a_lying_body_ignores_its_roll(pitch):
+    """A robot lying on its back (front) rolled a few degrees keeps its heading.
+
+    The yaw of the body x axis alone swings by tens of degrees there (the session-5 bug:
+    the scheduler turned get_up's reference 50-90 deg away from a fallen robot).
+    """
+    for roll in (-0.3, -0.1, -0.03, 0.03, 0.1, 0.3):
+        q = _zyx(0.7, pitch, 0.0)
+        rolled = xyzw_to_wxyz(  # roll about the body's long (z) axis, lying on the floor
+            (Rotation.from_quat(wxyz_to_xyzw(q)) * Rotation.from_rotvec([0, 0, roll])).as_quat()
+        )
+        assert yaw_from_quat_wxyz(rolled) == pytest.approx(0.7, abs=0.05)
+        w, x, y, z = rolled
+        old = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        assert abs(old - 0.7) > 0.3  # the x-axis yaw it replaces
 
 
 def test_robot_state_features_match_clip_features(clip, model):

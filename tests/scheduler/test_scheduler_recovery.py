@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
 import pytest
 from scheduler_helpers import (
     Clock,
@@ -11,8 +14,12 @@ from scheduler_helpers import (
     last_frame,
     make_scheduler,
 )
+from scipy.spatial.transform import Rotation
 
 from switch_app.graph.planners import target_prefix
+from switch_app.motion.kinematics import wxyz_to_xyzw, xyzw_to_wxyz
+from switch_app.reference.frame import quat_rotate
+from switch_app.scheduler import SchedulerCfg
 
 PLANNERS = ["graph", "nn"]
 LYING = ("lie_down", last_frame("lie_down"))
@@ -151,3 +158,27 @@ def test_recovery_is_deferred_while_no_frame_is_close_enough():
     assert len(deferred) >= 2 and deferred[0]["nearest"] > s.cfg.recovery_max_entry
     assert deferred[1]["t"] - deferred[0]["t"] >= s.cfg.replan_cooldown_s - 1e-9
     assert s.mode == "estop" and not c.of("recovery_started")
+
+
+def _long_axis(quat_wxyz) -> np.ndarray:
+    """Unit horizontal direction of the pelvis z axis (head to feet reversed) of a lying body."""
+    z = quat_rotate(np.asarray(quat_wxyz, np.float64), np.array([0.0, 0.0, 1.0]))
+    return z[:2] / np.linalg.norm(z[:2])
+
+
+@pytest.mark.parametrize("roll", [0.5 * np.pi, -0.5 * np.pi, np.pi])
+def test_recovery_lays_the_reference_along_a_robot_on_its_side_or_front(roll):
+    """On its side or front, a robot's heading is where it faced, not its long axis; the
+    recovery entry turns the reference onto the long axis (SchedulerCfg.recovery_headings)."""
+    angles = {}
+    for headings in [(0.0,), SchedulerCfg().recovery_headings]:
+        c, (qpos, qvel) = _fallen("graph")
+        q = Rotation.from_quat(wxyz_to_xyzw(qpos[3:7])) * Rotation.from_rotvec([0, 0, roll])
+        qpos[3:7] = xyzw_to_wxyz(q.as_quat())  # rolled about the long axis, same spot
+        c.sched.cfg = dataclasses.replace(c.sched.cfg, recovery_headings=headings)
+        _run_until(c, "recovery_started", 200, (qpos, qvel))
+        ref = c.sched.current().root_quat_w[0]
+        cos = float(_long_axis(ref) @ _long_axis(qpos[3:7]))
+        angles[len(headings)] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    assert angles[1] > 60.0  # the plain heading: the reference lies across the robot
+    assert angles[4] < 10.0

@@ -122,8 +122,9 @@ def test_anchor_tilt_waits_out_a_buffer_and_the_grace_after_it():
 
 
 def test_perturbed_lying_starts_get_time_to_settle_before_they_can_fail():
-    """The lift and tilt alone exceed the keypoint threshold; the first 0.5 s cannot fail."""
+    """Starts that exceed the keypoint threshold cannot fail in their first 0.5 s."""
     env = _get_up_env(16, LyingStartCfg(0.2, 0.15, settle_steps=25), seed=5)
+    env.termination_threshold = 0.1  # below the scattered limbs' start error (0.1-0.2 m)
     try:
         start_err = env.tracking_errors(env.robot_state(), env.source.current())["mpbpe"]
         failed_early = np.zeros(16, bool)
