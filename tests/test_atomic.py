@@ -16,6 +16,7 @@ def test_replaces_the_file_and_creates_its_folder(tmp_path: Path):
     with atomic_write(path, "w") as f:
         f.write("two")
     assert path.read_text() == "two" and [p.name for p in path.parent.iterdir()] == ["f.txt"]
+    assert path.stat().st_mode & 0o777 == 0o644  # readable by others, like open() makes it
 
 
 def test_an_error_mid_write_keeps_the_old_file_and_no_temp(tmp_path: Path):
