@@ -11,6 +11,9 @@ simpler motion or more training before reading Table I numbers.
     python benchmarks/skill_survival.py --zero-action      # PD + balance prior only
     # get_up from a fallen pose: starts in its first second, limbs scattered as after a fall
     python benchmarks/skill_survival.py --policy ... --skills get_up --first-s 1 --lying-std 0.2
+    # get_up from real falls (``switch fallen``; use a file the policy did not train on)
+    python benchmarks/skill_survival.py --policy ... --skills get_up --first-s 1 \
+        --fallen-states /tmp/heldout.npz
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ def survival(
     first_s: float | None = None,
     lying_std: float = 0.0,
     anchor_tilt: float | None = 1.0,
+    fallen_states: Path | None = None,
 ) -> dict:
     """Return {skill: {completed, survived_s, clip_s, mpbpe}} for K starts per skill.
 
@@ -52,6 +56,7 @@ def survival(
     fixed seed, so the same starts are drawn for every policy. ``anchor_tilt`` is the
     torso-tilt failure of training (``TerminationCfg.anchor_tilt_threshold``): without it a
     robot that sits while its reference lies (or the reverse) counts as tracking.
+    ``fallen_states`` starts every lying start from one of the file's states instead.
     """
     lib = load_library(lib_name)
     table = FrameTable(lib)
@@ -78,6 +83,9 @@ def survival(
         )
         if lying_std > 0:  # the training preset's perturbation, with this joint spread
             cfg = replace(cfg, lying_start=replace(TRAIN_LYING, joint_std=lying_std))
+        if fallen_states is not None:
+            lying = replace(TRAIN_LYING, fallen_states=str(fallen_states.resolve()), fallen_prob=1)
+            cfg = replace(cfg, lying_start=lying)
         env = TrackingEnv(cfg, player)
         obs = env.reset_all()
         alive = np.ones(starts, bool)
@@ -118,6 +126,9 @@ def main() -> None:
         default=1.0,
         help="torso-tilt failure threshold as in training (|g - g_ref|; 0 = off)",
     )
+    ap.add_argument(
+        "--fallen-states", type=Path, help="start lying starts from this `switch fallen` file"
+    )
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if a.policy is None and not a.zero_action:
@@ -130,7 +141,9 @@ def main() -> None:
         config = torch.load(a.policy, map_location="cpu", weights_only=True).get("config")
     skills = tuple(x for x in a.skills.split(",") if x)
     tilt = a.anchor_tilt if a.anchor_tilt > 0 else None
-    res = survival(a.motions, policy, config, a.starts, skills, a.first_s, a.lying_std, tilt)
+    res = survival(
+        a.motions, policy, config, a.starts, skills, a.first_s, a.lying_std, tilt, a.fallen_states
+    )
     if a.json:
         print(json.dumps(res, indent=2))
         return

@@ -14,12 +14,14 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from switch_app import paths
 from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_mul, quat_rotate
 from switch_app.reference.source import ReferenceSource
 from switch_app.robot import g1
 from switch_app.robot.symmetry import mirror_for
 from switch_app.sim import observations as obs_terms
 from switch_app.sim import prior as prior_terms
+from switch_app.sim.fallen import load_fallen_states, place_on, reference_pose
 from switch_app.sim.model import build_env_model
 from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
 from switch_app.sim.state import RobotState, gravity_b, to_local
@@ -77,10 +79,19 @@ class LyingStartCfg:
     drops onto its back in the first steps."""
     max_up_z: float = 0.5
     """A reference counts as lying when its root's up axis has world z below this."""
+    fallen_states: str | None = None
+    """Fallen-states file (``sim/fallen.py``; relative paths from the repository root): a
+    lying reset takes one of its states with probability ``fallen_prob``, placed on the
+    reference root as the scheduler places a recovery reference on a fallen robot, instead of
+    the scattered reference pose. None: scattered poses only."""
+    fallen_prob: float = 0.5
+    """Share of lying resets that start from a fallen state when ``fallen_states`` is set."""
     settle_steps: int = 25
     """Policy steps after a perturbed reset during which the keypoint and tilt terminations
-    wait (25 = 0.5 s): the lift and tilt alone put the mean keypoint error at 0.3-0.6 m, and
-    without the wait 41 % of these episodes ended on their first step."""
+    wait (25 = 0.5 s) while the robot drops and settles. Measured in session 4, 41 % of these
+    episodes ended on their first step without the wait; their keypoint error of 0.3-0.6 m
+    was mostly the lying robot's ill-defined heading (fixed in session 5; the scattered limbs
+    alone start at 0.1-0.2 m)."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +169,9 @@ class TrackingEnv:
         self._settle_left = np.zeros(n, np.int64)
         """Policy steps left before a perturbed lying start can fail on keypoints or tilt."""
         self._models = [self.model] * n  # rollout with skip_checks wants one model per env
+        fs = cfg.lying_start.fallen_states
+        self.fallen = None if fs is None else load_fallen_states(paths.REPO_ROOT / fs)
+        """Fallen states lying resets may start from (None when off)."""
         self._out_state = np.zeros((n, cfg.decimation, self._nstate))
         self._out_sens = np.zeros((n, cfg.decimation, self.model.nsensordata))
         self._hist = np.zeros((n, cfg.obs.history, 29 + 3 + 29 + 29 + 3))
@@ -230,14 +244,25 @@ class TrackingEnv:
         return qpos.astype(np.float64), qvel.astype(np.float64)
 
     def perturb_lying(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        """Scatter the limbs and tilt the root of rows whose pose lies on the ground (in place).
+        """Perturb, in place, the rows whose pose lies on the ground (``LyingStartCfg``).
 
-        Returns the (M,) bool mask of perturbed rows (none while ``lying_start`` is off).
+        Each such row gets either a fallen state put on its root (``fallen_states``) or
+        scattered limbs and a tilted root. Returns the (M,) bool mask of perturbed rows (none
+        while ``lying_start`` is off).
         """
         c = self.cfg.lying_start
         up_z = -gravity_b(qpos[:, 3:7])[:, 2]  # world z of the root's z axis
-        lying = (up_z < c.max_up_z) & (c.joint_std > 0)
-        for r in np.flatnonzero(lying):
+        lying = up_z < c.max_up_z
+        if self.fallen is not None:
+            fallen = lying & (self.rng.random(len(qpos)) < c.fallen_prob)
+            for r in np.flatnonzero(fallen):
+                i = self.rng.integers(len(self.fallen))
+                xy, yaw = reference_pose(qpos[r, :3], qpos[r, 3:7])
+                qpos[r], qvel[r] = place_on(self.fallen.qpos[i], self.fallen.qvel[i], xy, yaw)
+        else:
+            fallen = np.zeros_like(lying)
+        scattered = lying & ~fallen & (c.joint_std > 0)
+        for r in np.flatnonzero(scattered):
             for _ in range(_LYING_TRIES):
                 q = qpos[r].copy()
                 q[7:] = np.clip(
@@ -258,7 +283,7 @@ class TrackingEnv:
             else:  # limbs kept intersecting: start from the clean pose, only lifted
                 qpos[r, 2] += c.lift
             qvel[r] = 0.0
-        return lying
+        return fallen | scattered
 
     def _penetration(self, qpos: np.ndarray) -> tuple[float, float]:
         """Return how deep a pose goes into the floor and into itself, m (0 if it does not)."""

@@ -20,6 +20,10 @@ from switch_app.sim.rewards import RewardTerm
 from switch_app.train.curriculum import CurriculumCfg
 from switch_app.train.sampling import SamplingCfg
 
+FALLEN_STATES = "robots/g1/fallen_states.npz"
+"""States the runtime left the robot in after 500 N pushes (``switch fallen``, 300 states
+from 117 pushes with the v8 policy: 201 on the back, 75 on the front, 24 on a side)."""
+
 REFERENCE_DT = 0.02
 """Policy step (s) for which the PPO discounting and the action-rate weight are tuned (50 Hz)."""
 
@@ -99,12 +103,15 @@ class TrainConfig:
     env: EnvCfg = field(
         default_factory=lambda: EnvCfg(
             num_envs=128,
-            lying_start=LyingStartCfg(joint_std=0.2, tilt_std=0.15),
+            lying_start=LyingStartCfg(
+                joint_std=0.2, tilt_std=0.15, fallen_states=FALLEN_STATES, fallen_prob=0.5
+            ),
             termination=TerminationCfg(anchor_tilt_threshold=1.0),
         )
     )
     """Tracking env (its ``num_envs`` is the PPO batch width). Lying starts are perturbed so
-    get_up is learned from fallen poses, not only from its own first frames. The anchor-tilt
+    get_up is learned from fallen poses, not only from its own first frames: half start from
+    real falls (``FALLEN_STATES``), half from get_up's frames with scattered limbs. The anchor-tilt
     termination (1.0, about 60 deg) ends episodes where the torso lies while the reference
     sits, or the reverse: the keypoint threshold (0.3 m) lets that pass, and session 4 found
     the policy sitting through both get_up's sit-up and lie_down's lie-back."""
