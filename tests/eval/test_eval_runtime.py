@@ -51,17 +51,27 @@ def test_switch_push_estop_and_recovery_plan(runtime):
     assert "get_up" in skills and skills[-1] == "kick"
 
 
-def test_damping_overrides_policy_targets(runtime):
+def test_damping_overrides_policy_targets(runtime, monkeypatch):
     rt = runtime
     rt.submit(EStop())
     rt.tick()
     assert rt.scheduler.damping
-    # Damping targets follow the measured joints, so the joints slow down rather than move.
-    # A limb the reference was holding up (get_up's arms reach forward early) first drops
-    # and settles: judge after 40 ticks, not 20 (the speed peaks at ~10 ticks, then decays).
-    v0 = np.abs(rt.snapshot()["qvel"][6:]).mean()
-    _run(rt, 40)
-    assert np.abs(rt.snapshot()["qvel"][6:]).mean() <= max(v0, 0.05)
+    # During the e-stop the PD targets are the measured joints (only Kd acts), every tick.
+    sent, step = [], rt.env.step
+
+    def spy(action, targets=None):
+        sent.append((rt.env.robot_state().joint_pos[0].copy(), targets))
+        return step(action, targets)
+
+    monkeypatch.setattr(rt.env, "step", spy)
+    _run(rt, 5)
+    assert len(sent) == 5
+    for measured, targets in sent:
+        np.testing.assert_array_equal(targets[0], measured)
+    # So the robot comes to rest wherever it was (here rolling on the floor after the
+    # previous test's get-up attempt: 0.2-0.3 rad/s for the first 2 s, then still).
+    _run(rt, 245)
+    assert np.abs(rt.snapshot()["qvel"][6:]).mean() < 0.05
 
 
 def test_commands_from_threads_apply_at_tick_boundaries(runtime):
