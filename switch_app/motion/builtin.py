@@ -417,6 +417,10 @@ def lie_down() -> MotionClip:
     return clip_from_timeline("lie_down", _lie_down_timeline()[0], FPS, tags=("ground",))
 
 
+GET_UP_HOLD_S = 1.5
+"""Time get_up lies still before it sits up, s: a robot that fell and was damped has its
+limbs wherever they landed and needs the time to lay them out (arms along the body, legs
+straight) before the straight-legged sit-up can work (0.3 s until session 5)."""
 SIT_UP_TIME = 2.2
 """Duration of get_up's straight-legged sit-up from lying to sitting, s."""
 KNEE_TIME = (0.3, 0.85, 0.25)
@@ -586,7 +590,7 @@ def get_up(lying: MotionClip | None = None) -> MotionClip:
     stand_ch = standing_channels()
     q0 = stand_ch["joints"]
     tl = Timeline(poses["lying"], q_probe=lying.qpos()[-1])
-    tl.wait(0.3)
+    tl.wait(GET_UP_HOLD_S)
     # Sit up with the legs straight, arms reaching forward, then draw the knees up.
     sit = poses["sit"]
     _sit_up(tl, q0, sit)

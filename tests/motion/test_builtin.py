@@ -11,7 +11,7 @@ from switch_app.motion.builtin import SKILL_NAMES, build_builtin_library
 from switch_app.robot import g1
 
 FPS = 50.0
-MIN_DURATION, MAX_DURATION = 3.0, 14.0  # s (walk and dance: slow, ZMP-timed weight shifts)
+MIN_DURATION, MAX_DURATION = 3.0, 16.0  # s (walk, dance: ZMP-timed shifts; get_up: 1.5 s still)
 MAX_SLIDE = 0.02  # m, stance-foot drift while in contact
 MAX_PENETRATION = 0.01  # m, any robot geom below the floor
 MAX_FLOOR_GAP = 0.02  # m, the lowest robot geom above the floor (something always touches)

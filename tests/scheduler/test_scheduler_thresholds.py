@@ -43,7 +43,8 @@ def test_a_lying_robot_never_enters_at_a_standing_frame():
             break
     path = c.of("path_installed")[-1]
     assert path["trigger"] == "recovery" and path["entry_check"] == "plan"
-    assert path["entry"]["skill"] == "lie_down" and s.cfg.A < path["entry"]["distance"] < 10
+    assert path["entry"]["skill"] in ("lie_down", "get_up")  # a lying frame, not walk[0]
+    assert s.cfg.A < path["entry"]["distance"] < 10
     assert "get_up" in [seg[0] for seg in path["segments"]]
 
 
