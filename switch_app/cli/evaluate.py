@@ -120,7 +120,7 @@ def make_eval_plans(cfg: EvalConfig, skill_len: dict[str, int]) -> list[TrialPla
     levels = parse_levels(cfg.levels)
     push = PushCfg(cfg.push_force, cfg.push_duration, cfg.push_interval)
     t = cfg.trial
-    horizon = t.settle_s + max(LEVELS[lv] for lv in levels) * (t.timeout_s + t.hold_s)
+    horizon = t.settle_s + max(LEVELS[lv] for lv in levels) * (t.max_timeout_s + t.hold_s)
     return make_plans(levels, cfg.trials, cfg.seed, skill_len, push, horizon)
 
 

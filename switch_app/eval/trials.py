@@ -5,7 +5,10 @@ One trial = one :class:`TrialPlan` on a :class:`Runtime`: the robot and the refe
 through the scheduler one after the other. A target counts as *reached* at the first tick
 where the scheduler reports mode ``tracking`` on it (the reference entered T_cmd, the
 target's first tau of frames, outside buffers and e-stops); the next target is commanded
-``hold_s`` later, or ``timeout_s`` after the command when the target is never reached.
+``hold_s`` later, or at the command's deadline when the target is never reached: ``timeout_s``
+after the command, or, when the path the scheduler planned for the command needs longer
+(standing to get_up's lying prefix goes through the 14 s lie_down), that path's time to the
+target plus ``reach_slack_s``.
 Every tick records robot and reference keypoints, joints and the weighted reward for
 ``metrics``.
 
@@ -41,7 +44,14 @@ class TrialCfg:
     hold_s: float = 2.0
     """Time a reached target is held before the next command, s."""
     timeout_s: float = 10.0
-    """Time after a command at which an unreached target counts as missed, s."""
+    """Time after a command at which an unreached target counts as missed, s (at least)."""
+    reach_slack_s: float = 3.0
+    """A command whose planned path reaches the target later than ``timeout_s`` gets that
+    path's time to the target plus this, s. With the fixed 10 s, every standing -> get_up
+    command was missed by construction (its path lies down through lie_down first, 14 s),
+    5 of the 16 failed level trials of the session-4 policy."""
+    max_timeout_s: float = 40.0
+    """Upper bound of a command's deadline after it, s."""
     fail_threshold: float = metrics.FAIL_THRESHOLD
     """E_mpbpe during imitation above which the trial fails, m (paper: 0.5)."""
     stop_on_failure: bool = True
@@ -185,7 +195,8 @@ def run_level_trial(runtime, plan: TrialPlan, cfg: TrialCfg, policy: str, keep: 
     n = len(plan.targets)
     reached, ttr = [False] * n, [None] * n
     k, t_cmd, t_next, fail = -1, 0.0, cfg.settle_s, None
-    steps = int(np.ceil((cfg.settle_s + n * (cfg.timeout_s + cfg.hold_s)) / runtime.env.cfg.dt))
+    dt = runtime.env.cfg.dt
+    steps = int(np.ceil((cfg.settle_s + n * (cfg.max_timeout_s + cfg.hold_s)) / dt))
     for _ in range(steps + 1):
         _push(runtime, pushes, marks)
         if runtime.t >= t_next - 1e-9:  # next command: after the hold or the timeout
@@ -198,6 +209,8 @@ def run_level_trial(runtime, plan: TrialPlan, cfg: TrialCfg, policy: str, keep: 
         snap = runtime.tick()
         rec.add(runtime, snap)
         t = snap["t"]
+        if k >= 0 and not reached[k]:
+            t_next = _deadline(snap["events"], t_cmd, t_next, dt, cfg)
         if k >= 0 and not reached[k] and on_target(snap, plan.targets[k]):
             reached[k], ttr[k], t_next = True, t - t_cmd, t + cfg.hold_s
             marks.append((t, "reached", plan.targets[k]))
@@ -210,6 +223,15 @@ def run_level_trial(runtime, plan: TrialPlan, cfg: TrialCfg, policy: str, keep: 
     return _result(
         runtime, rec, plan, cfg, (policy, "scheduler", keep), marks, (reached, ttr, fail)
     )
+
+
+def _deadline(events: list[dict], t_cmd: float, t_next: float, dt: float, cfg: TrialCfg):
+    """Return the command's deadline, moved later when its planned path needs longer."""
+    for e in events:
+        if e["type"] == "path_installed" and e["trigger"] == "command" and e["reach_steps"] >= 0:
+            need = e["t"] - t_cmd + e["reach_steps"] * dt + cfg.reach_slack_s
+            t_next = max(t_next, t_cmd + min(need, cfg.max_timeout_s))
+    return t_next
 
 
 def run_recovery_trial(runtime, plan: TrialPlan, cfg: TrialCfg, policy: str, mode: str, keep):

@@ -258,6 +258,7 @@ def describe_track(graph: SkillGraph, track: Track) -> dict:
         "reached": bool(track.plan.path.reached),
         "truncated": bool(track.plan.path.truncated),
         "target": track.target.key,
+        "reach_steps": int(track.reach),
         "steps": track.length,
         "end": track.end,
     }

@@ -14,17 +14,19 @@ from switch_app.eval.trials import (
     PolicySpec,
     TrialCfg,
     TrialTask,
+    _deadline,
     get_runtime,
     run_task,
     run_tasks,
 )
 
-TINY = TrialCfg(settle_s=0.1, hold_s=0.2, timeout_s=0.6, series_trials=1)
+TINY = TrialCfg(settle_s=0.1, hold_s=0.2, timeout_s=0.6, max_timeout_s=0.6, series_trials=1)
 NONE = PolicySpec("none", None)
 TINY_ARGS = [
     "--trial.settle-s", "0.1",
     "--trial.hold-s", "0.2",
     "--trial.timeout-s", "0.6",
+    "--trial.max-timeout-s", "0.6",
     "--workers", "1",
 ]  # fmt: skip
 
@@ -107,3 +109,17 @@ def test_eval_recorded_metrics_match_the_envs_own_errors(runtime):
     errs = metrics.per_frame_errors(rec.trace())
     for name in ("mpbpe", "g_mpbpe"):
         np.testing.assert_allclose(errs[name], rec.array(name), rtol=1e-5, atol=1e-6)
+
+
+def test_a_command_whose_planned_path_needs_longer_gets_that_long():
+    """Standing -> get_up lies down first (14 s): a fixed 10 s deadline missed it always."""
+    cfg = TrialCfg(timeout_s=10.0, reach_slack_s=3.0, max_timeout_s=40.0)
+    plan = {"type": "path_installed", "trigger": "command", "t": 5.02, "reach_steps": 700}
+    assert _deadline([plan], 5.0, 15.0, 0.02, cfg) == pytest.approx(5.0 + 0.02 + 14.0 + 3.0)
+    short = {**plan, "reach_steps": 50}
+    assert _deadline([short], 5.0, 15.0, 0.02, cfg) == 15.0  # timeout_s is the least
+    unreached = {**plan, "reach_steps": -1}
+    drift = {**plan, "trigger": "drift"}
+    assert _deadline([unreached, drift], 5.0, 15.0, 0.02, cfg) == 15.0
+    far = {**plan, "reach_steps": 5000}
+    assert _deadline([far], 5.0, 15.0, 0.02, cfg) == 45.0  # capped by max_timeout_s
