@@ -224,6 +224,15 @@ KICK_SHIFT_S = 1.6
 (1.3 s), so the shift's deceleration does not push the ZMP to the foot's outer edge."""
 
 
+KICK_REACH = np.array([0.40, 0.05, 0.30, 0.0, -0.7, 0.0])
+"""Kicking foot at full extension relative to its rest pose (x, y, z m; roll, pitch, yaw
+rad). Every policy so far lost the kick sideways there, COM drifting toward the kicking
+leg until its foot touched down early (v8 69 %, v12 50 %, v13 44 % of starts completed);
+session 5 lowered it from 0.50 m forward, 0.42 m up, and slowed the extension."""
+KICK_EXTEND_S = 0.8
+"""Duration of the extension and of the retraction back to the chamber, s (was 0.65)."""
+
+
 def kick() -> MotionClip:
     """Build a slow right front kick from a balanced left stance: chamber, extend, ~6 s."""
     tl = Timeline(standing_channels())
@@ -237,9 +246,9 @@ def kick() -> MotionClip:
     # Chamber: knee up, foot under it; then extend the leg so the sole pushes forward.
     chamber = rest + [0.14, 0.03, 0.28, 0.0, 0.0, 0.0]
     tl.move(0.6, rfoot=chamber)
-    tl.move(0.65, rfoot=rest + [0.50, 0.05, 0.42, 0.0, -0.8, 0.0])  # sole forward
+    tl.move(KICK_EXTEND_S, rfoot=rest + KICK_REACH)  # sole forward
     tl.wait(0.25)
-    tl.move(0.65, rfoot=chamber)
+    tl.move(KICK_EXTEND_S, rfoot=chamber)
     tl.move(0.6, rfoot=up, w_rfoot=[PLANTED, PLANTED])
     tl.move(0.4, rfoot=rest)
     tl.move(0.8, joints=q0, pelvis=p0, advance=False)
