@@ -57,6 +57,14 @@ class GraphCfg:
     and kick's last frames (two hops in 0.1 s), which the session-4 policy fails: push
     recovery 0 / 10 at 30, 3 / 10 stood up and resumed the kick at 100 (levels SSR 80 / 80 /
     55 % at 30, 90 / 75 / 55 % at 100, n = 20)."""
+    hop_distance_weight: float = 3.0
+    """w_d: deployment cost of a hop's gap per d unit (the paper's cost is d: w_d = 1). A
+    consecutive frame costs 1, so at 1 a hop pays off whenever its gap is smaller than the
+    frames it skips: from get_up to stand the planner left get_up 1.4 s before its end, mid
+    rise, for dance's first frame (d = 22.4, 3 buffer steps), where the policy fell; at 3 it
+    plays get_up to frame 735 and hops with d = 0.9. Same policy (v14 at 1.98 M), same trials
+    (20 per level): SSR 90 / 80 / 75 % at 1, 100 / 85 / 90 % at 3; push recovery 6 / 10 at
+    both. Training samples hops by failure rate, not by this cost."""
     count_buffer_steps: bool = True
     """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
     costs 1 like a consecutive step) when True, and d + lambda_sw when False."""
@@ -68,6 +76,8 @@ class GraphCfg:
             raise ValueError("max_buffer_nodes must be >= 0 and buffer_distance_scale > 0")
         if self.switch_penalty < 0 or math.isnan(self.max_distance):
             raise ValueError("switch_penalty must be >= 0 and max_distance a number")
+        if not self.hop_distance_weight >= 0:
+            raise ValueError("hop_distance_weight must be >= 0")
         if self.buffer_rule not in ("skillmimic", "linear", "none"):
             raise ValueError(f"unknown buffer_rule '{self.buffer_rule}'")
 

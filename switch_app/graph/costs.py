@@ -11,10 +11,11 @@ and the cap (10 nodes, 0.2 s) is reached at d = 100, where ``max_distance`` cuts
 
 Costs on a hop u -> b_1 -> ... -> b_N -> v (N buffer nodes, N + 1 edges):
 - training weight: d on the first edge, 0 on the buffer edges (total d, the paper's w_train);
-- deployment cost: d + lambda_sw on the first edge and 1 per buffer edge when
-  ``count_buffer_steps`` (total d + lambda_sw + N: buffer steps take time just like the
-  consecutive steps that cost 1, so a long bridge is not free), else (d + lambda_sw) / (N + 1)
-  on every edge (total d + lambda_sw, the paper's formula verbatim).
+- deployment cost: w_d * d + lambda_sw on the first edge and 1 per buffer edge when
+  ``count_buffer_steps`` (total w_d * d + lambda_sw + N: buffer steps take time just like
+  the consecutive steps that cost 1, so a long bridge is not free), else
+  (w_d * d + lambda_sw) / (N + 1) on every edge (with w_d = 1, total d + lambda_sw: the
+  paper's formula verbatim). w_d is ``GraphCfg.hop_distance_weight``.
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ def num_buffer_nodes(distance: np.ndarray, cfg: GraphCfg) -> np.ndarray:
 
 
 def hop_cost(distance: np.ndarray, num_buffers: np.ndarray, cfg: GraphCfg) -> np.ndarray:
-    """Return the total deployment cost of cross-skill hops: d + lambda_sw (+ N)."""
-    d = np.asarray(distance, np.float64) + cfg.switch_penalty
+    """Return the total deployment cost of cross-skill hops: w_d * d + lambda_sw (+ N)."""
+    d = cfg.hop_distance_weight * np.asarray(distance, np.float64) + cfg.switch_penalty
     if cfg.count_buffer_steps:
         d = d + np.asarray(num_buffers, np.float64)
     return d
@@ -50,7 +51,7 @@ def hop_edge_costs(
     distance: np.ndarray, num_buffers: np.ndarray, cfg: GraphCfg
 ) -> tuple[np.ndarray, np.ndarray]:
     """Return (first-edge cost (M,), per-buffer-edge cost (M,)) of hops; sums equal hop_cost."""
-    d = np.asarray(distance, np.float64) + cfg.switch_penalty
+    d = cfg.hop_distance_weight * np.asarray(distance, np.float64) + cfg.switch_penalty
     n = np.asarray(num_buffers, np.float64)
     if cfg.count_buffer_steps:
         return d, np.ones_like(d)

@@ -44,5 +44,8 @@ def test_default_policy_gets_up_from_lying_and_stands():
     clip_s = builtin_library()["get_up"].duration
     cfg = TrialCfg(settle_s=0.5, timeout_s=clip_s + 2.0, hold_s=2.0, series_trials=0)
     result = run_task(TrialTask(PolicySpec("default", str(DEFAULT)), plan, cfg))
-    assert result.success and result.stood_up, (result.failed_at, result.marks)
+    assert result.success, (result.failed_at, result.marks)  # stand reached, nothing failed
     assert result.estops == 0
+    # A robot lagging its reference in the rise counts as fallen; then it must have stood up
+    # (a policy that keeps up has no fall to stand up from: stood_up is False for it).
+    assert result.falls == 0 or result.stood_up

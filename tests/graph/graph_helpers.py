@@ -7,7 +7,7 @@ import numpy as np
 
 from switch_app.graph import GraphCfg, make_graph
 
-HAND_CFG = GraphCfg(switch_penalty=1.0, count_buffer_steps=True)
+HAND_CFG = GraphCfg(switch_penalty=1.0, count_buffer_steps=True, hop_distance_weight=1.0)
 
 
 def hand_graph_no_buffers():
@@ -32,7 +32,7 @@ def hand_graph_buffers(count_buffer_steps: bool = True):
     """Skills a = nodes 0..3 and b = nodes 4..6; hop 0->5 (d 2, 2 buffers = nodes 7, 8), hop
     2->4 (d 6, none). Transition ids: 0 = (0 -> 5), 1 = (2 -> 4).
     """
-    cfg = GraphCfg(switch_penalty=1.0, count_buffer_steps=count_buffer_steps)
+    cfg = GraphCfg(switch_penalty=1.0, count_buffer_steps=count_buffer_steps, hop_distance_weight=1)
     return make_graph(
         ("a", "b"),
         [4, 3],

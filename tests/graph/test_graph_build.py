@@ -34,12 +34,12 @@ def test_linear_and_none_buffer_rules():
 
 def test_hop_costs_sum_over_the_chain():
     # d = 20, N = 2, lambda_sw = 10. Counting buffer steps: first edge 30, buffer edges 1 + 1 -> 32.
-    cfg = GraphCfg(switch_penalty=10.0, count_buffer_steps=True)
+    cfg = GraphCfg(switch_penalty=10.0, count_buffer_steps=True, hop_distance_weight=1.0)
     first, per_buf = hop_edge_costs(np.array([20.0]), np.array([2]), cfg)
     assert (first[0], per_buf[0]) == (30.0, 1.0)
     assert hop_cost(np.array([20.0]), np.array([2]), cfg)[0] == 32.0
     # Not counting: (20 + 10) / 3 = 10 on each of the 3 edges -> 30 = d + lambda_sw.
-    cfg = GraphCfg(switch_penalty=10.0, count_buffer_steps=False)
+    cfg = GraphCfg(switch_penalty=10.0, count_buffer_steps=False, hop_distance_weight=1.0)
     first, per_buf = hop_edge_costs(np.array([20.0]), np.array([2]), cfg)
     assert (first[0], per_buf[0]) == (10.0, 10.0)
     assert hop_cost(np.array([20.0]), np.array([2]), cfg)[0] == 30.0
@@ -102,9 +102,10 @@ def test_edge_table_counts_and_costs(library):
     assert np.count_nonzero(e["kind"] == EDGE_CONSECUTIVE) == n_consec
     assert np.count_nonzero(e["kind"] == EDGE_HOP) == g.num_transitions
     assert np.count_nonzero(e["kind"] == EDGE_BUFFER) == g.num_buffers
-    # Per transition, the costs of its hop + buffer edges add up to d + lambda_sw + N.
+    # Per transition, the costs of its hop + buffer edges add up to w_d * d + lambda_sw + N.
     per = np.bincount(e["transition"][e["transition"] >= 0], e["cost"][e["transition"] >= 0])
-    np.testing.assert_allclose(per, g.trans_distance + g.cfg.switch_penalty + g.trans_num_buffers)
+    hop = g.cfg.hop_distance_weight * g.trans_distance + g.cfg.switch_penalty
+    np.testing.assert_allclose(per, hop + g.trans_num_buffers)
     w = np.bincount(e["transition"][e["transition"] >= 0], e["weight"][e["transition"] >= 0])
     np.testing.assert_allclose(w, g.trans_distance)
     assert g.cost_matrix.nnz == len(e["src"])  # no duplicate edges were summed
@@ -123,3 +124,12 @@ def _lowered(clip, dz):
 
     pos = clip.root_pos_w - np.array([0.0, 0.0, dz])
     return clip_from_qpos(clip.name, clip.fps, pos, clip.root_quat_w, clip.joint_pos)
+
+
+def test_hop_distance_weight_scales_only_the_gap():
+    cfg = GraphCfg(switch_penalty=10.0, count_buffer_steps=True, hop_distance_weight=3.0)
+    first, per_buf = hop_edge_costs(np.array([20.0]), np.array([2]), cfg)
+    assert (first[0], per_buf[0]) == (70.0, 1.0)
+    assert hop_cost(np.array([20.0]), np.array([2]), cfg)[0] == 72.0
+    with pytest.raises(ValueError, match="hop_distance_weight"):
+        GraphCfg(hop_distance_weight=-1.0)

@@ -95,7 +95,7 @@ def test_nn_planner_two_hops_and_unreached():
     # Skills a (0, 1), b (2, 3), c (4, 5); hops a1 -> b2 (d 1) and b3 -> c4 (d 2); target c[0:1].
     from switch_app.graph import GraphCfg, make_graph
 
-    cfg = GraphCfg(switch_penalty=1.0)
+    cfg = GraphCfg(switch_penalty=1.0, hop_distance_weight=1.0)
     g = make_graph(
         ("a", "b", "c"), [2, 2, 2], None, [1, 3], [2, 4], [1.0, 2.0], cfg, num_buffers=[0, 0]
     )

@@ -24,7 +24,7 @@ from switch_app.scheduler.track import align_to_pose, build_track, compose, desc
 def hand_graph_buffers():
     """Skills a = nodes 0..3 and b = nodes 4..6; hop 0->5 (d 2, 2 buffers = nodes 7, 8), hop
     2->4 (d 6, none); lambda_sw = 1 (as tests/graph/graph_helpers.py)."""
-    cfg = GraphCfg(switch_penalty=1.0, count_buffer_steps=True)
+    cfg = GraphCfg(switch_penalty=1.0, count_buffer_steps=True, hop_distance_weight=1.0)
     return make_graph(("a", "b"), [4, 3], None, [0, 2], [5, 4], [2.0, 6.0], cfg, num_buffers=[2, 0])
 
 
