@@ -337,8 +337,8 @@ class OnlineScheduler:
         est = self._estop
         if not est.update(self._last[1], self._t, self.cfg):
             return
+        x = self._measure()  # in the robot's own heading: nothing to recover along yet
         self._estop, self._recovering = None, True
-        x = self._measure()
         if self._replan("recovery", x):
             self._emit(
                 "recovery_started",
