@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import json
 import sys
+from collections import Counter
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from switch_app.eval.fallen import FallenCollectCfg, collect_fallen_states
+from switch_app.eval.trials import landing
 from switch_app.motion.manifest import load_library
 from switch_app.sim.fallen import save_fallen_states
 
@@ -68,14 +69,14 @@ def run_fallen(cfg: FallenConfig) -> dict:
         runtime.close()
     states = replace(states, meta={**states.meta, "policy": str(ckpt), "motions": cfg.motions})
     save_fallen_states(states, cfg.out)
-    up = _up_z(states.qpos[:, 3:7])
+    landed = Counter(landing(q) for q in states.qpos[:, 3:7])  # as push-recovery reports it
     summary = {
         "out": str(cfg.out),
         "count": len(states),
         "episodes": states.meta["episodes"],
-        "on_back": int(np.sum(up > 0.5)),
-        "on_front": int(np.sum(up < -0.5)),
-        "on_side": int(np.sum(np.abs(up) <= 0.5)),
+        "on_back": landed["back"],
+        "on_front": landed["front"],
+        "on_side": landed["side"],
         "from_skills": states.meta["skills"],
     }
     if cfg.json:
@@ -88,9 +89,3 @@ def run_fallen(cfg: FallenConfig) -> dict:
             file=sys.stderr,
         )
     return summary
-
-
-def _up_z(quat_wxyz: np.ndarray) -> np.ndarray:
-    """World z of the body x axis: +1 lying on the back, -1 on the front, 0 upright/side."""
-    w, x, y, z = quat_wxyz.T
-    return 2.0 * (x * z - w * y)
