@@ -63,7 +63,7 @@ def collect_fallen_states(
         episodes += 1
         skill = names[int(rng.integers(len(names)))]
         n_frames = runtime.library[skill].num_frames
-        runtime.start_at(skill, int(rng.integers(0, max(1, int(0.8 * n_frames)))))
+        prev = runtime.start_at(skill, int(rng.integers(0, max(1, int(0.8 * n_frames)))))
         t_push, th = rng.uniform(*cfg.push_at), rng.uniform(0.0, 2.0 * np.pi)
         force = (cfg.force * np.cos(th), cfg.force * np.sin(th), 0.0)
         pushed, got = False, 0
@@ -71,19 +71,19 @@ def collect_fallen_states(
             if not pushed and runtime.t >= t_push:
                 runtime.submit(Push(force, cfg.duration))
                 pushed = True
-            robot = runtime.env.robot_state()
-            q, v = robot.qpos[0].copy(), robot.qvel[0].copy()  # what the scheduler plans from
             snap = runtime.tick()
             if any(e["type"] == "recovery_started" for e in snap["events"]):
                 ref = runtime.scheduler.current()
                 xy, yaw = reference_pose(ref.root_pos_w[0], ref.root_quat_w[0])
-                rq, rv = to_reference_frame(q, v, xy, yaw)
+                # The scheduler planned from the state before this tick's step: prev's.
+                rq, rv = to_reference_frame(prev["qpos"], prev["qvel"], xy, yaw)
                 qpos.append(rq)
                 qvel.append(rv)
                 landed_from.append(skill)
                 got += 1
                 if got >= cfg.per_episode or len(qpos) >= cfg.count:
                     break
+            prev = snap
         if progress is not None:
             progress(got)
     meta = {
