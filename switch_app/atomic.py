@@ -1,17 +1,22 @@
-"""Atomic file writes: a temp file in the target's folder, renamed over it (lowest layer).
+"""Intact files: atomic writes and array checksums (lowest layer).
 
-Caches, clips, fallen states, checkpoints and logs are all written this way, so a crash or a
-full disk mid-write leaves the old file (or none), never a truncated one.
+Caches, clips, fallen states, checkpoints and logs are all written through a temp file in
+the target's folder renamed over it, so a crash or a full disk mid-write leaves the old file
+(or none), never a truncated one. npz files that must detect corruption store
+:func:`array_checksum` of their arrays and compare it on load.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
+
+import numpy as np
 
 
 @contextlib.contextmanager
@@ -34,3 +39,13 @@ def atomic_write(path: Path, mode: str = "wb", **open_kwargs) -> Iterator[IO]:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def array_checksum(arrays: dict[str, np.ndarray]) -> str:
+    """Return the sha256 hex digest of named arrays: name, dtype, shape and bytes, in order."""
+    h = hashlib.sha256()
+    for name, a in arrays.items():
+        a = np.ascontiguousarray(a)
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(memoryview(a).cast("B"))
+    return h.hexdigest()

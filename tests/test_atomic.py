@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from switch_app.atomic import atomic_write
+from switch_app.atomic import array_checksum, atomic_write
 
 
 def test_replaces_the_file_and_creates_its_folder(tmp_path: Path):
@@ -26,3 +27,13 @@ def test_an_error_mid_write_keeps_the_old_file_and_no_temp(tmp_path: Path):
         f.write(b"half")
         raise RuntimeError("disk full")
     assert path.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["f.bin"]
+
+
+def test_array_checksum_covers_names_dtypes_shapes_and_values():
+    a = np.arange(6.0)
+    base = array_checksum({"a": a})
+    assert array_checksum({"a": a.copy()}) == base
+    assert array_checksum({"b": a}) != base
+    assert array_checksum({"a": a.astype(np.float32)}) != base
+    assert array_checksum({"a": a.reshape(2, 3)}) != base
+    assert array_checksum({"a": a + 1e-12}) != base

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from switch_app import paths
-from switch_app.atomic import atomic_write
+from switch_app.atomic import array_checksum, atomic_write
 from switch_app.graph.build import build_graph
 from switch_app.graph.config import GraphCfg
 from switch_app.graph.skill_graph import SkillGraph
@@ -59,12 +59,7 @@ def cache_path(library_name: str, key: str, cache_dir: Path) -> Path:
 
 
 def _checksum(arrays: dict[str, np.ndarray]) -> str:
-    h = hashlib.sha256()
-    for name in _ARRAYS:
-        a = np.ascontiguousarray(arrays[name])
-        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(memoryview(a).cast("B"))
-    return h.hexdigest()
+    return array_checksum({name: arrays[name] for name in _ARRAYS})
 
 
 def save_graph(graph: SkillGraph, path: Path) -> None:

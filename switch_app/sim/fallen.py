@@ -15,18 +15,17 @@ is truncated, foreign, of another format or failing its checksum is refused with
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from switch_app.atomic import atomic_write
+from switch_app.atomic import array_checksum, atomic_write
 from switch_app.reference.frame import quat_mul, yaw_of, yaw_quat
 
-FORMAT_VERSION = 1
-"""Bump when the arrays or their frame change."""
+FORMAT_VERSION = 2
+"""Bump when the arrays, their frame or the checksum change (2: ``atomic.array_checksum``)."""
 NQ, NV = 36, 35
 """G1 free-joint qpos / qvel sizes (7 + 29, 6 + 29)."""
 
@@ -86,12 +85,7 @@ def reference_pose(root_pos_w: np.ndarray, root_quat_w: np.ndarray) -> tuple[np.
 
 
 def _checksum(qpos: np.ndarray, qvel: np.ndarray) -> str:
-    h = hashlib.sha256()
-    for a in (qpos, qvel):
-        a = np.ascontiguousarray(a, np.float64)
-        h.update(f"{a.shape}|".encode())
-        h.update(memoryview(a).cast("B"))
-    return h.hexdigest()
+    return array_checksum({"qpos": qpos.astype(np.float64), "qvel": qvel.astype(np.float64)})
 
 
 def save_fallen_states(states: FallenStates, path: Path) -> None:
