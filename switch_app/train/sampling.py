@@ -10,13 +10,18 @@ iteration, a kernel pulls probability a few bins back (so episodes start *before
 part), and bins are drawn from that mixed with a uniform share. Edges are weighted by their
 failure *rate* (EMA of failures over EMA of tries), not the count: with counts, an edge the
 policy cannot pass is drawn more the more it fails, and session 4 saw one such hop (get_up's
-leaning rise -> kungfu's upright stance) take over half of all augmented episodes. Edges
-are a plain ``(E, 5)`` int array, so this module needs no graph API.
+leaning rise -> kungfu's upright stance) take over half of all augmented episodes. By default
+the rate r enters as r (1 - r) (``edge_weight="learnable"``): an edge the policy always fails
+is as uninformative as one it always passes, and in session 5 the hops failed on every try
+(falls per minute of kungfu reference reached 45-130 in training, against 100 % survival of
+kungfu itself) kept being drawn while the policy drifted. Edges are a plain ``(E, 5)`` int
+array, so this module needs no graph API.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -49,6 +54,8 @@ class SamplingCfg:
     """Weight decay per bin of that kernel."""
     lead_s: tuple[float, float] = (0.2, 1.0)
     """Range of time before the cross-skill hop at which an augmented episode starts, s."""
+    edge_weight: Literal["rate", "learnable"] = "learnable"
+    """Edge weight from its failure rate r: ``rate`` = r, ``learnable`` = r (1 - r)."""
 
 
 class AdaptiveTrajectorySampler:
@@ -139,7 +146,12 @@ class AdaptiveTrajectorySampler:
         self.bin_probs = _mix(
             self._smoothed_bin_fail() if on else None, len(self.bin_fail), self.cfg
         )
-        self.edge_probs = _mix(self.edge_fail_rate() if on else None, len(self.edges), self.cfg)
+        self.edge_probs = _mix(self.edge_weights() if on else None, len(self.edges), self.cfg)
+
+    def edge_weights(self) -> np.ndarray:
+        """(E,) unnormalised edge weights from the failure rate, per ``cfg.edge_weight``."""
+        rate = self.edge_fail_rate()
+        return rate if self.cfg.edge_weight == "rate" else rate * (1.0 - rate)
 
     def edge_fail_rate(self) -> np.ndarray:
         """(E,) EMA failures per EMA try of each edge, in [0, 1] (0 for edges not yet tried)."""

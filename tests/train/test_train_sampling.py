@@ -78,7 +78,7 @@ def test_augmented_start_lead_and_edge_failures(table):
 
 def test_edges_are_weighted_by_failure_rate_not_count(table):
     """An edge failing every try does not take over because it is drawn more (session 4)."""
-    s = make(table, uniform_ratio=0.0)
+    s = make(table, uniform_ratio=0.0, edge_weight="rate")
     s.aug_prob = 1.0
     rng = np.random.default_rng(2)
     hop = {31: 0, 21: 1}
@@ -92,9 +92,26 @@ def test_edges_are_weighted_by_failure_rate_not_count(table):
     assert rate[0] == pytest.approx(1.0) and 0.35 < rate[1] < 0.65
     assert s.edge_probs[0] / s.edge_probs[1] == pytest.approx(rate[0] / rate[1])
     state = s.state_dict()
-    s2 = make(table, uniform_ratio=0.0)
+    s2 = make(table, uniform_ratio=0.0, edge_weight="rate")
     s2.load_state_dict(state)  # a resumed run draws edges as the saved one did
     np.testing.assert_allclose(s2.edge_probs, s.edge_probs)
+
+
+def test_learnable_weight_drops_edges_that_always_fail(table):
+    """Default r (1 - r): a hop failed on every try is drawn only from the uniform share."""
+    s = make(table, uniform_ratio=0.2)
+    s.aug_prob = 1.0
+    rng = np.random.default_rng(3)
+    hop = {31: 0, 21: 1}
+    for _ in range(200):  # edge 0 always fails; edge 1 every other try
+        t = s(rng)
+        if hop[t.transition] == 0 or rng.random() < 0.5:
+            s.record_failure(t, t.transition + 1)
+    s.update()
+    assert s.edge_fail_rate()[0] == pytest.approx(1.0)
+    np.testing.assert_allclose(s.edge_probs, [0.1, 0.9])  # 0.2 uniform over 2; 0.8 to edge 1
+    draws = [hop[s(rng).transition] for _ in range(400)]
+    assert 0.04 < np.mean(np.equal(draws, 0)) < 0.18
 
 
 def test_buffers_off_zeroes_buffer_counts_and_bad_edges_are_refused(table):
