@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -198,6 +198,8 @@ class RecoverySummary:
     time_to_resume: float
     """Mean time from the push to resumed tracking, over recovered trials, s."""
     estops: int
+    by_landing: dict[str, tuple[int, int]] = field(default_factory=dict)
+    """Landing (back / front / side) -> (trials that resumed, trials that landed so)."""
 
 
 def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
@@ -219,8 +221,19 @@ def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
                 recovery_rate=100.0 * _mean([float(r.resume_time is not None) for r in rs]),
                 time_to_resume=_mean(times),
                 estops=sum(r.estops for r in rs),
+                by_landing=_by_landing(rs),
             )
         )
+    return out
+
+
+def _by_landing(rs: Sequence[TrialResult]) -> dict[str, tuple[int, int]]:
+    """Landing -> (resumed, landed) over the trials that fell, in back / front / side order."""
+    out = {}
+    for side in ("back", "front", "side"):
+        landed = [r for r in rs if r.landed == side]
+        if landed:
+            out[side] = (sum(r.resume_time is not None for r in landed), len(landed))
     return out
 
 
@@ -228,15 +241,16 @@ def recovery_table(rows: Sequence[RecoverySummary]) -> str:
     """Markdown table of the push-recovery scenario."""
     lines = [
         "| Method | recovery | fell (%) | on back (%) | stood up (%) | recovered (%) ↑ "
-        "| time to resume (s) ↓ | e-stops |",
-        "|---|---|---|---|---|---|---|---|",
+        "| time to resume (s) ↓ | e-stops | recovered by landing |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         t = "–" if math.isnan(r.time_to_resume) else f"{r.time_to_resume:.2f}"
+        land = ", ".join(f"{k} {a}/{n}" for k, (a, n) in r.by_landing.items()) or "–"
         lines.append(
             f"| {r.policy} (n={r.trials}) | {r.mode} | {r.fell:.1f} | {r.on_back:.1f} "
             f"| {r.stood_up:.1f} | {r.recovery_rate:.1f} "
-            f"| {t} | {r.estops} |"
+            f"| {t} | {r.estops} | {land} |"
         )
     return "\n".join(lines) + "\n"
 

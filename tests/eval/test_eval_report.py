@@ -113,6 +113,9 @@ def test_eval_recovery_summary_rates_and_times():
     assert rows[0].time_to_resume == pytest.approx(5.0)
     assert (rows[0].on_back, rows[0].stood_up, rows[1].on_back) == (50.0, 100.0, 0.0)
     assert "| a (n=2) | scheduler | 0.0 | 50.0 | 100.0 | 100.0 | 5.00 |" in recovery_table(rows)
+    assert rows[0].by_landing == {"back": (1, 1), "side": (1, 1)}
+    assert rows[1].by_landing == {"front": (0, 1)}
+    assert "| back 1/1, side 1/1 |" in recovery_table(rows)
 
 
 @pytest.mark.parametrize(
