@@ -10,12 +10,13 @@ iteration, a kernel pulls probability a few bins back (so episodes start *before
 part), and bins are drawn from that mixed with a uniform share. Edges are weighted by their
 failure *rate* (EMA of failures over EMA of tries), not the count: with counts, an edge the
 policy cannot pass is drawn more the more it fails, and session 4 saw one such hop (get_up's
-leaning rise -> kungfu's upright stance) take over half of all augmented episodes. By default
-the rate r enters as r (1 - r) (``edge_weight="learnable"``): an edge the policy always fails
-is as uninformative as one it always passes, and in session 5 the hops failed on every try
-(falls per minute of kungfu reference reached 45-130 in training, against 100 % survival of
-kungfu itself) kept being drawn while the policy drifted. Edges are a plain ``(E, 5)`` int
-array, so this module needs no graph API.
+leaning rise -> kungfu's upright stance) take over half of all augmented episodes.
+``edge_weight="learnable"`` weighs r (1 - r) instead, dropping hops failed on every try as
+well as mastered ones. Session 6 trained it 5.8 M steps from the shipped policy: falls per
+minute of kungfu reference fell from 30-130 to about 0, but the policy drifted all the same
+(get_up from held-out real falls 56 % -> 41 % at 1.7 M -> 0 % at 4.8 M; push recovery 18 ->
+13 -> 0 of 30), so the default stays r. Edges are a plain ``(E, 5)`` int array, so this
+module needs no graph API.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ class SamplingCfg:
     """Weight decay per bin of that kernel."""
     lead_s: tuple[float, float] = (0.2, 1.0)
     """Range of time before the cross-skill hop at which an augmented episode starts, s."""
-    edge_weight: Literal["rate", "learnable"] = "learnable"
+    edge_weight: Literal["rate", "learnable"] = "rate"
     """Edge weight from its failure rate r: ``rate`` = r, ``learnable`` = r (1 - r)."""
 
 

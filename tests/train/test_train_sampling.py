@@ -98,8 +98,8 @@ def test_edges_are_weighted_by_failure_rate_not_count(table):
 
 
 def test_learnable_weight_drops_edges_that_always_fail(table):
-    """Default r (1 - r): a hop failed on every try is drawn only from the uniform share."""
-    s = make(table, uniform_ratio=0.2)
+    """r (1 - r): a hop failed on every try is drawn only from the uniform share."""
+    s = make(table, uniform_ratio=0.2, edge_weight="learnable")
     s.aug_prob = 1.0
     rng = np.random.default_rng(3)
     hop = {31: 0, 21: 1}
