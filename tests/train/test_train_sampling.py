@@ -76,18 +76,24 @@ def test_augmented_start_lead_and_edge_failures(table):
     assert np.allclose(s.bin_probs, 1 / 6)
 
 
+HOP = {31: 0, 21: 1}
+"""Transition step of each TINY_EDGES edge (its i + 1) -> edge index."""
+
+
+def _fail_edge0_always_edge1_half(s, rng, tries: int = 200) -> None:
+    """Draw ``tries`` augmented episodes: edge 0 fails every try, edge 1 every other; update."""
+    s.aug_prob = 1.0
+    for _ in range(tries):
+        t = s(rng)
+        if HOP[t.transition] == 0 or rng.random() < 0.5:
+            s.record_failure(t, t.transition + 1)
+    s.update()  # ema_alpha 1: this iteration's counts
+
+
 def test_edges_are_weighted_by_failure_rate_not_count(table):
     """An edge failing every try does not take over because it is drawn more (session 4)."""
     s = make(table, uniform_ratio=0.0, edge_weight="rate")
-    s.aug_prob = 1.0
-    rng = np.random.default_rng(2)
-    hop = {31: 0, 21: 1}
-    for _ in range(200):  # edge 0 always fails; edge 1 every other try
-        t = s(rng)
-        k = hop[t.transition]
-        if k == 0 or rng.random() < 0.5:
-            s.record_failure(t, t.transition + 1)
-    s.update()  # ema_alpha 1: this iteration's counts
+    _fail_edge0_always_edge1_half(s, np.random.default_rng(2))
     rate = s.edge_fail_rate()
     assert rate[0] == pytest.approx(1.0) and 0.35 < rate[1] < 0.65
     assert s.edge_probs[0] / s.edge_probs[1] == pytest.approx(rate[0] / rate[1])
@@ -100,17 +106,11 @@ def test_edges_are_weighted_by_failure_rate_not_count(table):
 def test_learnable_weight_drops_edges_that_always_fail(table):
     """r (1 - r): a hop failed on every try is drawn only from the uniform share."""
     s = make(table, uniform_ratio=0.2, edge_weight="learnable")
-    s.aug_prob = 1.0
     rng = np.random.default_rng(3)
-    hop = {31: 0, 21: 1}
-    for _ in range(200):  # edge 0 always fails; edge 1 every other try
-        t = s(rng)
-        if hop[t.transition] == 0 or rng.random() < 0.5:
-            s.record_failure(t, t.transition + 1)
-    s.update()
+    _fail_edge0_always_edge1_half(s, rng)
     assert s.edge_fail_rate()[0] == pytest.approx(1.0)
     np.testing.assert_allclose(s.edge_probs, [0.1, 0.9])  # 0.2 uniform over 2; 0.8 to edge 1
-    draws = [hop[s(rng).transition] for _ in range(400)]
+    draws = [HOP[s(rng).transition] for _ in range(400)]
     assert 0.04 < np.mean(np.equal(draws, 0)) < 0.18
 
 
