@@ -143,6 +143,11 @@ class TrajectoryPlayer:
         ref = self.table.gather(self._frames, self._kappa)
         return apply_planar(ref, self._yaw, self._xy)
 
+    def before_hop(self) -> np.ndarray:
+        """Return (N,) bool: the env plays a single skill (no hop yet, or none at all)."""
+        hop = np.array([tr.transition for tr in self._trajs], np.int64)
+        return (hop < 0) | (self.t < hop)
+
     def finished(self) -> np.ndarray:
         """Return (N,) bool: the env is on its trajectory's last frame."""
         return self.t >= self.length - 1

@@ -259,6 +259,8 @@ class Runner:
         stats = RolloutStats(env.num_envs)
         with torch.inference_mode():
             for _ in range(self.cfg.ppo.num_steps_per_env):
+                frames = self.player.frames[self.player.before_hop()]
+                self.sampler.record_steps(frames)  # the steps this action plays, before hops
                 t0 = time.perf_counter()
                 actions = alg.act(obs)
                 t1 = time.perf_counter()

@@ -57,6 +57,12 @@ class SamplingCfg:
     """Range of time before the cross-skill hop at which an augmented episode starts, s."""
     edge_weight: Literal["rate", "learnable"] = "rate"
     """Edge weight from its failure rate r: ``rate`` = r, ``learnable`` = r (1 - r)."""
+    bin_weight: Literal["count", "rate"] = "count"
+    """Start-bin weight: ``count`` = EMA failures in the bin (BeyondMimic), ``rate`` = EMA
+    failures per EMA policy step played in the bin (a hazard rate; needs ``record_steps``).
+    Counts feed back on themselves: a bin drawn more fails more. Session 7 found lie_down's
+    sitting phase (5-10 s) holding 75 % of the single-skill starts of the shipped run's
+    sampler, and every standing skill 1-3 % each."""
 
 
 class AdaptiveTrajectorySampler:
@@ -86,9 +92,14 @@ class AdaptiveTrajectorySampler:
         self.bin_lo = k * span // nb
         self.bin_hi = np.maximum((k + 1) * span // nb, self.bin_lo + 1)
         self.bin_fail = np.zeros(len(self.bin_skill))
+        self.bin_steps = np.zeros(len(self.bin_skill))
+        self._frame_bin = np.concatenate(
+            [[self.bin_of(s, f) for f in range(int(n))] for s, n in enumerate(table.skill_len)]
+        ).astype(np.int64)
         self.edge_fail = np.zeros(len(self.edges))
         self.edge_tries = np.zeros(len(self.edges))
         self._bin_new = np.zeros_like(self.bin_fail)
+        self._bin_steps_new = np.zeros_like(self.bin_fail)
         self._edge_new = np.zeros_like(self.edge_fail)
         self._edge_tries_new = np.zeros_like(self.edge_fail)
         self._edge_of = {self._hop(e): k for k, e in enumerate(self.edges)}
@@ -131,10 +142,22 @@ class AdaptiveTrajectorySampler:
         s = int(self.table.skill_of[g])
         self._bin_new[self.bin_of(s, g - int(self.table.skill_start[s]))] += 1
 
+    def record_steps(self, frames: np.ndarray) -> None:
+        """Count one policy step played at each of ``frames`` (global frame ids).
+
+        Pass single-skill play only (before any hop), where ``record_failure`` charges the
+        bins; ``bin_weight="rate"`` divides the bins' failures by these steps.
+        """
+        self._bin_steps_new += np.bincount(
+            self._frame_bin[np.asarray(frames, np.int64)], minlength=len(self._bin_steps_new)
+        )
+
     def update(self) -> None:
         """Fold this iteration's failure counts into the EMA and refresh the probabilities."""
         a = self.cfg.ema_alpha
         self.bin_fail = (1 - a) * self.bin_fail + a * self._bin_new
+        self.bin_steps = (1 - a) * self.bin_steps + a * self._bin_steps_new
+        self._bin_steps_new[:] = 0
         self.edge_fail = (1 - a) * self.edge_fail + a * self._edge_new
         self.edge_tries = (1 - a) * self.edge_tries + a * self._edge_tries_new
         self._bin_new[:] = 0
@@ -159,12 +182,20 @@ class AdaptiveTrajectorySampler:
         rate = self.edge_fail / np.maximum(self.edge_tries, 1e-9)
         return np.clip(np.where(self.edge_tries > 0, rate, 0.0), 0.0, 1.0)
 
+    def bin_weights(self) -> np.ndarray:
+        """(B,) unsmoothed bin weights: failures, or failures per step (``cfg.bin_weight``)."""
+        if self.cfg.bin_weight == "count":
+            return self.bin_fail
+        rate = self.bin_fail / np.maximum(self.bin_steps, 1e-9)
+        return np.where(self.bin_steps > 0, rate, 0.0)
+
     def _smoothed_bin_fail(self) -> np.ndarray:
-        """Apply the look-back kernel within each skill: w[b] = sum_k decay^k fail[b + k]."""
+        """Apply the look-back kernel within each skill: w[b] = sum_k decay^k weight[b + k]."""
         out = np.zeros_like(self.bin_fail)
+        weights = self.bin_weights()
         start = 0
         for nb in self.bins_per_skill:
-            f = self.bin_fail[start : start + nb]
+            f = weights[start : start + nb]
             for k in range(min(self.cfg.kernel_size, nb)):
                 out[start : start + nb - k] += self.cfg.kernel_decay**k * f[k:]
             start += nb
@@ -172,9 +203,10 @@ class AdaptiveTrajectorySampler:
 
     # --- state (checkpoints) -----------------------------------------------------------------
     def state_dict(self) -> dict:
-        """Return the EMA failure counts (numpy arrays)."""
+        """Return the EMA failure, step and try counts (numpy arrays)."""
         return {
             "bin_fail": self.bin_fail.copy(),
+            "bin_steps": self.bin_steps.copy(),
             "edge_fail": self.edge_fail.copy(),
             "edge_tries": self.edge_tries.copy(),
         }
@@ -183,7 +215,9 @@ class AdaptiveTrajectorySampler:
         """Restore EMA failure counts saved by ``state_dict`` (shapes must match)."""
         if "edge_tries" not in state:  # saved before tries were counted: one per failing edge
             state = {**state, "edge_tries": np.asarray(state["edge_fail"]) > 0}
-        for key in ("bin_fail", "edge_fail", "edge_tries"):
+        if "bin_steps" not in state:  # saved before steps were counted: none yet
+            state = {**state, "bin_steps": np.zeros_like(self.bin_steps)}
+        for key in ("bin_fail", "bin_steps", "edge_fail", "edge_tries"):
             v = np.asarray(state[key], dtype=np.float64)
             if v.shape != getattr(self, key).shape:
                 raise ValueError(

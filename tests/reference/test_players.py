@@ -74,3 +74,15 @@ def test_player_advances_and_finishes(table):
     assert p.finished().all()
     p.reset(np.array([0]))
     assert list(p.current().frame) == [45, 49]
+
+
+def test_before_hop_marks_envs_still_on_their_first_skill(table):
+    trajs = [
+        single_skill_trajectory(table, 1, start=0),
+        augmented_trajectory(table, 0, 20, 1, 5, 2, 3),
+    ]
+    p = TrajectoryPlayer(table, lambda rng: trajs.pop(0), num_envs=2)
+    assert p.before_hop().tolist() == [True, True]  # 3 steps of lead before the hop
+    for _ in range(3):
+        p.step()
+    assert p.before_hop().tolist() == [True, False]  # the buffer has started

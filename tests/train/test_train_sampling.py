@@ -114,6 +114,32 @@ def test_learnable_weight_drops_edges_that_always_fail(table):
     assert 0.04 < np.mean(np.equal(draws, 0)) < 0.18
 
 
+def test_rate_bin_weight_divides_failures_by_steps_played(table):
+    """Counts feed back (a bin drawn more fails more); the hazard rate does not (session 7)."""
+    by_count, by_rate = (
+        make(table, uniform_ratio=0.0),
+        make(table, uniform_ratio=0.0, bin_weight="rate"),
+    )
+    traj = single_skill_trajectory(table, 0, 0)
+    for s in (by_count, by_rate):
+        # Bin 0 (frames 0-18): 2 falls in 1000 steps played; bin 2 (39-58): 2 falls in 100.
+        s.record_steps(np.full(1000, 5))
+        s.record_steps(np.full(100, 45))
+        s.record_steps(np.full(50, table.skill_start[1] + 5))  # skill 1, bin 3: no falls
+        for step in (5, 5, 45, 45):
+            s.record_failure(traj, step)
+        s.update()
+    np.testing.assert_allclose(by_count.bin_probs, [0.5, 0, 0.5, 0, 0, 0])
+    np.testing.assert_allclose(by_rate.bin_probs, [1 / 11, 0, 10 / 11, 0, 0, 0])
+    state = by_rate.state_dict()
+    again = make(table, uniform_ratio=0.0, bin_weight="rate")
+    again.load_state_dict(state)  # resumes with the same steps and draws
+    np.testing.assert_allclose(again.bin_probs, by_rate.bin_probs)
+    del state["bin_steps"]  # a state saved before steps were counted
+    again.load_state_dict(state)
+    np.testing.assert_allclose(again.bin_probs, np.full(6, 1 / 6))  # no steps: no rate yet
+
+
 def test_buffers_off_zeroes_buffer_counts_and_bad_edges_are_refused(table):
     s = AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(), 0.02, buffers=False)
     assert s.edges[:, 4].tolist() == [0, 0]
