@@ -124,6 +124,10 @@ class TrainConfig:
     """Start-frame and transition sampling."""
     ablation: AblationCfg = field(default_factory=AblationCfg)
     """Which of SG / B / C are on (set by the preset)."""
+    critic_warmup_steps: int = 0
+    """Env steps at the start of a run in which only the critic learns (actor frozen, learning
+    rate held). For a warm start whose critic was trained beside another actor (the shipped
+    ``train_state.pt`` pairs the v14 1.98 M actor with its 3.96 M critic)."""
     total_steps: int = 20_000_000
     """Budget in env steps (all envs together); training progress = steps done / this."""
     seed: int = 0

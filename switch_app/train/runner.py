@@ -239,7 +239,7 @@ class Runner:
             collect_s = time.perf_counter() - start
             start = time.perf_counter()
             ev = explained_variance(alg.storage)  # before the update: the rollout's critic
-            losses = alg.update()
+            losses = self._update(actor_frozen=self.env_steps < cfg.critic_warmup_steps)
             shift = policy_shift(alg)
             update_s = time.perf_counter() - start
             self.sampler.update()
@@ -252,6 +252,20 @@ class Runner:
             if time.monotonic() - last_save > cfg.checkpoint_every_s:
                 self.save()
                 last_save = time.monotonic()
+
+    def _update(self, actor_frozen: bool) -> dict:
+        """Run rsl_rl's PPO update; with ``actor_frozen`` only the critic's weights move."""
+        alg = self.alg
+        if not actor_frozen:
+            return alg.update()
+        actor, schedule = alg.get_policy(), alg.schedule
+        actor.requires_grad_(False)  # no gradient: Adam skips the actor's weights
+        alg.schedule = "fixed"  # KL is 0 here, and the adaptive rate would climb to its cap
+        try:
+            return alg.update()
+        finally:
+            actor.requires_grad_(True)
+            alg.schedule = schedule
 
     def _collect(self, obs):
         """Roll out ``num_steps_per_env`` steps, then compute the GAE returns (rsl_rl)."""

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 from conftest import make_synthetic_clip
-from tiny_run import NUM_ENVS, TINY_EDGES, tiny_cfg, tiny_library
+from tiny_run import NUM_ENVS, NUM_STEPS, TINY_EDGES, tiny_cfg, tiny_library
 
 from switch_app.motion.library import MotionLibrary
 from switch_app.sim.observations import ObsCfg
@@ -35,6 +36,25 @@ def trained(library, tmp_path_factory):
     runner.learn()
     yield runner, before, out
     runner.close()
+
+
+def test_critic_warmup_moves_only_the_critic(library, tmp_path):
+    cfg = replace(tiny_cfg(iterations=2), critic_warmup_steps=NUM_ENVS * NUM_STEPS)
+    runner = Runner(cfg, library, TINY_EDGES, tmp_path)
+    actor, critic = params(runner), _critic(runner)
+    lr = runner.alg.learning_rate
+    runner.learn(stop_at=NUM_ENVS * NUM_STEPS)  # the warm-up iteration
+    weights = [k for k in actor if not k.startswith("obs_normalizer")]  # it counts samples
+    assert all(torch.equal(actor[k], params(runner)[k]) for k in weights)
+    assert any(not torch.equal(critic[k], v) for k, v in _critic(runner).items())
+    assert runner.alg.learning_rate == lr and runner.alg.schedule == "adaptive"
+    runner.learn()  # past the warm-up the actor trains
+    assert any(not torch.equal(actor[k], params(runner)[k]) for k in weights)
+    runner.close()
+
+
+def _critic(runner):
+    return {k: v.clone() for k, v in runner.alg.critic.state_dict().items()}
 
 
 def test_vecenv_contract(trained):
