@@ -74,6 +74,9 @@ class EvalConfig:
     """Comma-separated skills to start on and command (None: every library skill)."""
     scenario: Literal["levels", "push-recovery"] = "levels"
     """``levels``: Table I; ``push-recovery``: Fig. 5, with and without scheduler recovery."""
+    recovery_modes: tuple[Literal["scheduler", "none"], ...] = ("scheduler", "none")
+    """Push-recovery modes to run: the scheduler's recovery, and none (the reference plays on);
+    ``--recovery-modes scheduler`` halves the time when comparing policies."""
     workers: int = 2
     """Worker processes (one Runtime and one thread each)."""
     out: Path | None = None
@@ -138,8 +141,10 @@ def skill_lengths(cfg: EvalConfig) -> dict[str, int]:
 
 
 def make_tasks(cfg: EvalConfig, specs: list[PolicySpec], plans: list[TrialPlan]):
-    """Every (policy, mode, plan) task; push recovery runs both recovery modes."""
-    modes = ("scheduler", "none") if cfg.scenario == "push-recovery" else ("scheduler",)
+    """Every (policy, mode, plan) task; push recovery runs ``recovery_modes``."""
+    modes = cfg.recovery_modes if cfg.scenario == "push-recovery" else ("scheduler",)
+    if not modes:
+        raise SystemExit("switch eval: error: --recovery-modes needs at least one mode")
     tasks = [TrialTask(s, p, cfg.trial, m) for s in specs for m in modes for p in plans]
     return with_series(tasks, cfg.trial.series_trials)
 

@@ -88,6 +88,10 @@ def test_eval_cli_push_recovery_runs_both_modes(tmp_path, capsys):
     assert [r["mode"] for r in report["rows"]] == ["scheduler", "none"]
     assert "| recovery |" in capsys.readouterr().out
     assert (tmp_path / "table.md").exists()
+    report = run_eval(parse([*args, "--recovery-modes", "scheduler"]))
+    assert [r["mode"] for r in report["rows"]] == ["scheduler"]
+    with pytest.raises(SystemExit, match="at least one mode"):
+        run_eval(parse([*args, "--recovery-modes"]))
 
 
 def test_eval_policy_arguments(tmp_path):
