@@ -4,7 +4,8 @@ For every skill, K envs start at frames spread evenly over the clip and play it 
 the deterministic policy (no scheduler, no switching; failure: mean keypoint error 0.5 m, root
 height 0.3 m off, or the torso tilted 60 deg from the reference's, as in training). It
 prints, per skill: the share of starts that reach the clip's end, the mean time survived, and
-the mean root-relative body position error while alive. Use it to find the skill that needs a
+the mean root-relative body position error while alive, and where in the clip (quartiles) and
+why the failed starts fell. Use it to find the skill that needs a
 simpler motion or more training before reading Table I numbers.
 
     python benchmarks/skill_survival.py --policy policies/default/checkpoint.pt
@@ -49,7 +50,9 @@ def survival(
     anchor_tilt: float | None = 1.0,
     fallen_states: Path | None = None,
 ) -> dict:
-    """Return {skill: {completed, survived_s, clip_s, mpbpe}} for K starts per skill.
+    """Return {skill: {completed, survived_s, to_play_s, mpbpe, fail_clip_s, fail_reasons}}.
+
+    K starts per skill; ``fail_clip_s`` is where in the clip each failed start fell.
 
     ``first_s`` limits the starts to a clip's first seconds; ``lying_std`` > 0 scatters the
     joints of starts that lie on the ground (``LyingStartCfg``, as in training) with a
@@ -92,18 +95,25 @@ def survival(
         steps = np.zeros(starts, int)
         errs = np.zeros(starts)
         fell = np.zeros(starts, bool)
+        reasons: dict[str, int] = {}
         while alive.any():
             act = policy.act(obs) if policy is not None else np.zeros((starts, 29))
             obs, _, done, ex = env.step(act)
             errs += ex["errors"]["mpbpe"] * alive
             steps += alive
-            fell |= alive & done & ~ex["time_outs"]
+            now = alive & done & ~ex["time_outs"]
+            for name, hit in ex["reasons"].items():
+                reasons[name] = reasons.get(name, 0) + int((now & np.asarray(hit, bool)).sum())
+            fell |= now
             alive &= ~done
         out[clip.name] = {
             "completed": float(1.0 - fell.mean()),
             "survived_s": float(steps.mean() * cfg.dt),
             "to_play_s": float((n - 1 - begin).mean() * cfg.dt),
             "mpbpe": float((errs / np.maximum(steps, 1)).mean()),
+            # Where in the clip the failed starts fell (s from the clip's start), and why.
+            "fail_clip_s": sorted(((begin + steps)[fell] * cfg.dt).round(2).tolist()),
+            "fail_reasons": {k: v for k, v in reasons.items() if v},
         }
         env.close()
     return out
@@ -147,11 +157,15 @@ def main() -> None:
     if a.json:
         print(json.dumps(res, indent=2))
         return
-    print(f"{'skill':<10} {'completed':>9} {'survived s':>10} {'to play s':>9} {'mpbpe m':>8}")
+    head = f"{'skill':<10} {'completed':>9} {'survived s':>10} {'to play s':>9} {'mpbpe m':>8}"
+    print(f"{head}  falls at clip s (quartiles), by reason")
     for name, r in res.items():
+        at = np.percentile(r["fail_clip_s"], [25, 50, 75]) if r["fail_clip_s"] else []
+        where = "/".join(f"{t:.1f}" for t in at) or "-"
+        why = ", ".join(f"{k} {v}" for k, v in r["fail_reasons"].items())
         print(
             f"{name:<10} {100 * r['completed']:>8.0f}% {r['survived_s']:>10.2f}"
-            f" {r['to_play_s']:>9.2f} {r['mpbpe']:>8.3f}"
+            f" {r['to_play_s']:>9.2f} {r['mpbpe']:>8.3f}  {where} {why}"
         )
 
 
