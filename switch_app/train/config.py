@@ -24,6 +24,14 @@ FALLEN_STATES = "robots/g1/fallen_states.npz"
 """States the runtime left the robot in after 500 N pushes (``switch fallen``, 300 states
 from 117 pushes with the v8 policy: 201 on the back, 75 on the front, 24 on a side)."""
 
+MAX_EPISODE_S = 16.0
+"""Training episode cap, s: longer than the longest built-in clip (get_up, 15.1 s), so an
+episode started on a fall can play the whole get-up. At 10 s (sessions 1-6) a lying start
+timed out before get_up's rise (11-15 s), so the rise was trained only from starts already
+sitting. Three warm-started runs at 10 s lost get_up from held-out real falls within 1 M steps
+(52 % -> 0-9 %, the failures in the rise); at 16 s (run v23) it stayed at 38-69 % over 6 M
+steps with 20-trial level SSR back at the shipped policy's (session 7, TRAINING.md)."""
+
 REFERENCE_DT = 0.02
 """Policy step (s) for which the PPO discounting and the action-rate weight are tuned (50 Hz)."""
 
@@ -103,6 +111,7 @@ class TrainConfig:
     env: EnvCfg = field(
         default_factory=lambda: EnvCfg(
             num_envs=256,
+            max_episode_s=MAX_EPISODE_S,
             lying_start=LyingStartCfg(
                 joint_std=0.2, tilt_std=0.15, fallen_states=FALLEN_STATES, fallen_prob=0.5
             ),
