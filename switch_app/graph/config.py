@@ -57,14 +57,21 @@ class GraphCfg:
     and kick's last frames (two hops in 0.1 s), which the session-4 policy fails: push
     recovery 0 / 10 at 30, 3 / 10 stood up and resumed the kick at 100 (levels SSR 80 / 80 /
     55 % at 30, 90 / 75 / 55 % at 100, n = 20)."""
-    hop_distance_weight: float = 3.0
+    hop_distance_weight: float = 5.0
     """w_d: deployment cost of a hop's gap per d unit (the paper's cost is d: w_d = 1). A
     consecutive frame costs 1, so at 1 a hop pays off whenever its gap is smaller than the
     frames it skips: from get_up to stand the planner left get_up 1.4 s before its end, mid
     rise, for dance's first frame (d = 22.4, 3 buffer steps), where the policy fell; at 3 it
     plays get_up to frame 735 and hops with d = 0.9. Same policy (v14 at 1.98 M), same trials
     (20 per level): SSR 90 / 80 / 75 % at 1, 100 / 85 / 90 % at 3; push recovery 6 / 10 at
-    both. Training samples hops by failure rate, not by this cost."""
+    both. At 3 the plan from get_up's lying and sitting frames to stand still left get_up at
+    frame 590 (root at 0.32 m, mid-rise) for kungfu's frame 258 (d = 14.6, 2 buffer steps):
+    it saved 4 s of frames and cost 23 less than playing get_up to frame 735 and hopping to
+    kungfu's end with d = 0.44. The same policy fell on that hop on the 2-core AMD machines of
+    session 8. At 5 every plan out of get_up's first 10 s waits until the root is above
+    0.7 m (``tests/graph/test_graph_builtin_plans.py``); same policy, same 20 trials per
+    level on one machine: SSR 90 / 85 / 90 % at 3, 100 / 85 / 85 % at 5. Training samples
+    hops by failure rate, not by this cost."""
     count_buffer_steps: bool = True
     """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
     costs 1 like a consecutive step) when True, and d + lambda_sw when False."""

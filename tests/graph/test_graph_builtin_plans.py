@@ -1,0 +1,54 @@
+"""Plans the default graph config makes on the built-in library (no simulation).
+
+The shipped policy falls when a plan hops out of get_up mid-rise (the root still at 0.3 m)
+into another skill's frames; it stands when get_up is played until the robot is up. These
+tests pin that property of the default ``GraphCfg`` on the built-in library, so a change of
+the hop costs or of the library that brings the mid-rise hop back fails here first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from switch_app.graph import compute_values, load_or_build, reconstruct_path, target_prefix
+from switch_app.graph.config import GraphCfg
+from switch_app.motion.builtin import builtin_library
+from switch_app.scheduler import SchedulerCfg
+
+STOOD_Z = 0.7
+"""Root height (m) from which get_up counts as risen (the G1 stands at 0.76)."""
+
+
+@pytest.fixture(scope="module")
+def library():
+    return builtin_library()
+
+
+def _first_exit_heights(library, cfg: GraphCfg, target: str, cache_dir=None) -> list[float]:
+    """get_up root height (m) where each plan from its lying / sitting frames first hops."""
+    graph, _, _ = load_or_build(library, cfg, cache_dir)
+    table = compute_values(graph, target_prefix(graph, target, SchedulerCfg().tau))
+    z = np.asarray(library["get_up"].root_pos_w)[:, 2]
+    lo = int(graph.skill_offsets[graph.skill_index("get_up")])
+    heights = []
+    for frame in range(0, 500, 25):  # lying (0-3 s) and sitting (to 10 s), before the rise
+        path = reconstruct_path(graph, table, lo + frame)
+        assert path.reached, f"get_up[{frame}] -> {target}: no path"
+        first = path.segments[0]
+        assert graph.frame_skill[first.first_node] == graph.skill_index("get_up")
+        heights.append(float(z[first.last_node - lo]))
+    return heights
+
+
+@pytest.mark.parametrize("target", ["stand", "walk", "kungfu"])
+def test_default_plans_leave_get_up_only_once_risen(library, target):
+    heights = _first_exit_heights(library, GraphCfg(), target)
+    assert min(heights) >= STOOD_Z, heights
+
+
+def test_the_old_gap_weight_hops_out_mid_rise(library, tmp_path):
+    """The check can fail: with w_d = 3 the plan to stand leaves get_up at 0.32 m for kungfu."""
+    cfg = GraphCfg(hop_distance_weight=3.0)
+    heights = _first_exit_heights(library, cfg, "stand", tmp_path)
+    assert min(heights) < 0.5, heights
