@@ -15,6 +15,8 @@ simpler motion or more training before reading Table I numbers.
     # get_up from real falls (``switch fallen``; use a file the policy did not train on)
     python benchmarks/skill_survival.py --policy ... --skills get_up --first-s 1 \
         --fallen-states /tmp/heldout.npz
+    # how much of a score change is noise: the same policy with Gaussian noise on its weights
+    python benchmarks/skill_survival.py --policy ... --weight-noise 4e-4 --noise-seed 1 ...
 """
 
 from __future__ import annotations
@@ -139,6 +141,13 @@ def main() -> None:
     ap.add_argument(
         "--fallen-states", type=Path, help="start lying starts from this `switch fallen` file"
     )
+    ap.add_argument(
+        "--weight-noise",
+        type=float,
+        default=0.0,
+        help="add Gaussian noise of this std to every actor weight and bias (0 = off)",
+    )
+    ap.add_argument("--noise-seed", type=int, default=0, help="seed of --weight-noise")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     if a.policy is None and not a.zero_action:
@@ -149,6 +158,11 @@ def main() -> None:
 
         policy = Policy.load(a.policy)
         config = torch.load(a.policy, map_location="cpu", weights_only=True).get("config")
+        if a.weight_noise > 0:
+            gen = torch.Generator().manual_seed(a.noise_seed)
+            with torch.no_grad():
+                for p in policy.actor.mlp.parameters():
+                    p.add_(a.weight_noise * torch.randn(p.shape, generator=gen))
     skills = tuple(x for x in a.skills.split(",") if x)
     tilt = a.anchor_tilt if a.anchor_tilt > 0 else None
     res = survival(
