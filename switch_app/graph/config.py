@@ -69,9 +69,10 @@ class GraphCfg:
     it saved 4 s of frames and cost 23 less than playing get_up to frame 735 and hopping to
     kungfu's end with d = 0.44. The same policy fell on that hop on the 2-core AMD machines of
     session 8. At 5 every plan out of get_up's first 10 s waits until the root is above
-    0.7 m (``tests/graph/test_graph_builtin_plans.py``); same policy, same 20 trials per
-    level on one machine: SSR 90 / 85 / 90 % at 3, 100 / 85 / 85 % at 5. Training samples
-    hops by failure rate, not by this cost."""
+    0.7 m (``tests/graph/test_graph_builtin_plans.py``). Same policy, same 50 trials per
+    level, one machine kind: SSR 94 / 88 / 84 % at 3, 98 / 90 / 90 % at 5, 96 / 90 / 88 % at
+    8; push recovery 18 / 30 at 3 and 5. Training samples hops by failure rate, not by this
+    cost."""
     count_buffer_steps: bool = True
     """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
     costs 1 like a consecutive step) when True, and d + lambda_sw when False."""
