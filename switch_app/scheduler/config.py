@@ -103,10 +103,12 @@ class SchedulerCfg:
     recovery_skill: str = "get_up"
     """Skill whose prefix is T_rec, the NN planner's first-stage recovery target; when it is
     not in the library the first skill tagged ``recovery`` is used (built-in: get_up)."""
-    recovery_max_entry: float = 30.0
+    recovery_max_entry: float = 40.0
     """Entry distance accepted when planning recovery from a stationary state (d units),
-    instead of B: the largest gap a graph hop bridges with buffers (built-in max 30.1), which
-    the policy was trained on."""
+    instead of B. 30 until session 9, the largest gap a graph hop bridges with buffers
+    (built-in max 30.1). With ``max_entry_tilt_gap`` a robot that fell back from sitting,
+    legs bent, meets its nearest lying frames at 31-36 (the seated ones it matched before
+    are 23 away); get_up's first 1.5 s lie still for a damped robot to lay its limbs out."""
     recovery_headings: tuple[float, ...] = (0.0, 0.5 * math.pi, math.pi, -0.5 * math.pi)
     """Heading offsets (rad) a recovery entry tries; the one whose nearest entry is closest
     wins, and the reference is laid on the robot turned by it. A robot on its side or front
@@ -114,6 +116,18 @@ class SchedulerCfg:
     which its heading (the direction it faced before it tipped) does not give: measured after
     500 N pushes (session 5), side and front landings met get_up's reference 70-100 and
     140-180 deg away from their own long axis."""
+    max_entry_tilt_gap: float | None = 1.0
+    """Entry gate on the root's tilt: frames whose gravity direction in the root frame (a unit
+    vector) differs from the robot's by more than this are not eligible entries, as frames
+    whose root height differs by more than ``GraphCfg.max_root_height_gap`` are not. 1.0
+    (about 60 deg) is the training env's ``TerminationCfg.anchor_tilt_threshold``: the policy
+    never tracks a reference further tilted than that from its own torso. d sees tilt only
+    through the body positions, and a robot that fell back from sitting lies with its legs
+    still bent: its nearest frames (d 23) were get_up's sitting ones (34 deg tilt against the
+    robot's 110), so each recovery put it on a sitting reference it could not follow and it
+    was e-stopped again, 5-15 times per failed level trial (session 9). The gate gives way
+    when no frame passes it below the entry limit: the library has no frame lying on a side
+    or the front, and without the fallback such a robot would stay damped. None: off."""
     max_events: int = 1000
     """Events kept between two ``drain_events`` calls (oldest dropped)."""
 

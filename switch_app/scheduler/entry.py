@@ -71,6 +71,11 @@ def gather_candidates(
     if eligible is not None:
         keep = eligible[nodes]
         nodes, dist = nodes[keep][:k], dist[keep][:k]
+        if len(nodes) < k and eligible.any():  # the gates hid the nearest: search the rest
+            pool = np.flatnonzero(eligible)
+            d_all = np.abs(feats[pool] - x32).sum(axis=1, dtype=np.float64)
+            near = np.argsort(d_all, kind="stable")[:k]
+            nodes, dist = pool[near], d_all[near]
     t_nodes = target.nodes if eligible is None else target.nodes[eligible[target.nodes]]
     extra = []
     if len(t_nodes):  # T's nearest by the same distance the candidates are judged by

@@ -28,6 +28,7 @@ from switch_app.reference.frame import FrameTable
 from switch_app.scheduler.config import SchedulerCfg, make_planner_cfg
 from switch_app.scheduler.entry import EntryDecision, gather_candidates, select_entry
 from switch_app.scheduler.track import Track, Transform, align_to_pose, build_track
+from switch_app.sim.state import gravity_b
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,8 @@ class PlanRequest:
     """``graph`` or ``nn``."""
     limit: float
     """Entry distance at or above which there is no safe entry (B, or the recovery limit)."""
+    robot_gravity: np.ndarray | None = None
+    """(3,) unit gravity direction in the measured root frame (None: no tilt gate)."""
 
 
 @dataclass(frozen=True)
@@ -109,14 +112,25 @@ class EntryPlanner:
         self.root_height = table.root_pos_w[:, 2].astype(np.float64)  # (F,) m
         self.max_height_gap = graph.cfg.max_root_height_gap
         """Entries whose root height differs more from the robot's are not eligible (m)."""
+        self.root_gravity = gravity_b(table.root_quat_w.astype(np.float64))  # (F, 3)
 
     def plan(self, req: PlanRequest) -> PlanResult:
         """Run the entry check and, unless it defers, the planner; lay out the track."""
         t0, cfg = time.perf_counter(), self.cfg
         eligible = np.abs(self.root_height - req.robot_height) <= self.max_height_gap
-        cands = gather_candidates(
-            self.index, req.x, cfg.k, req.current, req.target, eligible, self.weights
-        )
+        cands = None
+        if cfg.max_entry_tilt_gap is not None and req.robot_gravity is not None:
+            gap = np.linalg.norm(self.root_gravity - req.robot_gravity, axis=-1)
+            level = eligible & (gap <= cfg.max_entry_tilt_gap)
+            cands = gather_candidates(
+                self.index, req.x, cfg.k, req.current, req.target, level, self.weights
+            )
+            if not len(cands.nodes) or cands.distance[0] >= req.limit:
+                cands = None  # no frame tilted like the robot (on its side or front): any
+        if cands is None:
+            cands = gather_candidates(
+                self.index, req.x, cfg.k, req.current, req.target, eligible, self.weights
+            )
         dec = select_entry(cands, cfg.A, req.limit, req.planner, req.current, req.target)
         if dec.kind == "estop":
             return PlanResult(dec, None, False, 1e3 * (time.perf_counter() - t0))

@@ -41,6 +41,7 @@ from switch_app.scheduler.planning import EntryPlanner, PlanRequest
 from switch_app.scheduler.player import TrackPlayer
 from switch_app.scheduler.safety import EStopState
 from switch_app.scheduler.track import IDENTITY, Track, align_to_pose, describe_track
+from switch_app.sim.state import gravity_b
 
 MODES = ("tracking", "transitioning", "buffer", "estop", "recovering")
 """Values of :attr:`OnlineScheduler.mode`."""
@@ -282,6 +283,7 @@ class OnlineScheduler:
                 robot_xy=qpos[:2],
                 robot_yaw=float(yaw_of(qpos[3:7])) + offset,
                 robot_height=float(qpos[2]),
+                robot_gravity=gravity_b(qpos[None, 3:7])[0],
                 target=target,
                 cmd_target=self._target,
                 current=-1 if fresh else self.player.frame_node(self.graph.num_frames),

@@ -182,3 +182,46 @@ def test_recovery_lays_the_reference_along_a_robot_on_its_side_or_front(roll):
         angles[len(headings)] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     assert angles[1] > 60.0  # the plain heading: the reference lies across the robot
     assert angles[4] < 10.0
+
+
+def _tilt_deg(quat_wxyz) -> float:
+    """Angle between the pelvis z axis and the world's vertical, deg."""
+    z = quat_rotate(np.asarray(quat_wxyz, np.float64), np.array([0.0, 0.0, 1.0]))
+    return float(np.degrees(np.arccos(np.clip(z[2], -1.0, 1.0))))
+
+
+def _tipped_back_from_sitting():
+    """A robot that fell back from sitting: lie_down's seated joints, pelvis tilted ~105 deg."""
+    clip = builtin_setup()[1].library["lie_down"]
+    lifts = np.flatnonzero((clip.contact.sum(axis=1) == 1) & (clip.root_pos_w[:, 2] < 0.2))
+    qpos, qvel = frame_state("lie_down", int(lifts[0]) - 5, still=True)  # before a leg lifts
+    q = Rotation.from_rotvec([0.0, -np.radians(80.0), 0.0]) * Rotation.from_quat(
+        wxyz_to_xyzw(qpos[3:7])
+    )
+    qpos[3:7], qpos[2] = xyzw_to_wxyz(q.as_quat()), 0.1
+    assert _tilt_deg(qpos[3:7]) > 95.0
+    return qpos, qvel
+
+
+@pytest.mark.parametrize("gate", [SchedulerCfg().max_entry_tilt_gap, None])
+def test_recovery_of_a_robot_tipped_back_enters_a_lying_frame(gate):
+    """d sees the bent legs and picks a seated frame; the tilt gate keeps the entry lying.
+
+    Measured with the shipped policy (session 9): put on a seated reference, a robot lying
+    like this could not follow it and was e-stopped again, 5-15 times in a level trial.
+    """
+    graph, table, _ = builtin_setup()
+    s = make_scheduler(max_entry_tilt_gap=gate)
+    c = Clock(s)
+    c.run(2)
+    s.command("walk")
+    c.run(40)
+    _run_until(c, "recovery_started", 300, _tipped_back_from_sitting())
+    entry = c.of("path_installed")[-1]["entry"]
+    node = graph.frame_node(entry["skill"], entry["frame"])
+    tilt = _tilt_deg(table.root_quat_w[node])
+    if gate is None:
+        assert tilt < 45.0, entry  # the seated frame d prefers: what the gate is for
+    else:
+        assert tilt > 60.0, entry
+        assert entry["distance"] < s.cfg.recovery_max_entry
