@@ -71,11 +71,10 @@ def gather_candidates(
     if eligible is not None:
         keep = eligible[nodes]
         nodes, dist = nodes[keep][:k], dist[keep][:k]
-        if len(nodes) < k and eligible.any():  # the gates hid the nearest: search the rest
-            pool = np.flatnonzero(eligible)
-            d_all = np.abs(feats[pool] - x32).sum(axis=1, dtype=np.float64)
-            near = np.argsort(d_all, kind="stable")[:k]
-            nodes, dist = pool[near], d_all[near]
+        if len(nodes) < k and eligible.any():  # the gates hid the nearest: search them all
+            every = index.query(x, len(feats), exact=True)
+            keep = eligible[every.nodes]
+            nodes, dist = every.nodes[keep][:k], every.distance[keep][:k]
     t_nodes = target.nodes if eligible is None else target.nodes[eligible[target.nodes]]
     extra = []
     if len(t_nodes):  # T's nearest by the same distance the candidates are judged by

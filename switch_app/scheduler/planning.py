@@ -118,19 +118,16 @@ class EntryPlanner:
         """Run the entry check and, unless it defers, the planner; lay out the track."""
         t0, cfg = time.perf_counter(), self.cfg
         eligible = np.abs(self.root_height - req.robot_height) <= self.max_height_gap
-        cands = None
+        gates = [eligible]
         if cfg.max_entry_tilt_gap is not None and req.robot_gravity is not None:
             gap = np.linalg.norm(self.root_gravity - req.robot_gravity, axis=-1)
-            level = eligible & (gap <= cfg.max_entry_tilt_gap)
+            gates.insert(0, eligible & (gap <= cfg.max_entry_tilt_gap))
+        for mask in gates:  # tilted like the robot if any such frame is below the limit
             cands = gather_candidates(
-                self.index, req.x, cfg.k, req.current, req.target, level, self.weights
+                self.index, req.x, cfg.k, req.current, req.target, mask, self.weights
             )
-            if not len(cands.nodes) or cands.distance[0] >= req.limit:
-                cands = None  # no frame tilted like the robot (on its side or front): any
-        if cands is None:
-            cands = gather_candidates(
-                self.index, req.x, cfg.k, req.current, req.target, eligible, self.weights
-            )
+            if len(cands.nodes) and cands.distance[0] < req.limit:
+                break
         dec = select_entry(cands, cfg.A, req.limit, req.planner, req.current, req.target)
         if dec.kind == "estop":
             return PlanResult(dec, None, False, 1e3 * (time.perf_counter() - t0))

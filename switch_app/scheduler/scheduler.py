@@ -268,6 +268,7 @@ class OnlineScheduler:
         fresh = trigger in ("init", "recovery")  # no reference to stay continuous with
         target = self._drift_target(trigger)
         qpos = self._last[0]
+        gravity = gravity_b(qpos[None, 3:7])[0]
         res, latency = None, 0.0
         if trigger == "recovery":  # from rest: try each heading (a side or front landing)
             tries = [
@@ -283,7 +284,7 @@ class OnlineScheduler:
                 robot_xy=qpos[:2],
                 robot_yaw=float(yaw_of(qpos[3:7])) + offset,
                 robot_height=float(qpos[2]),
-                robot_gravity=gravity_b(qpos[None, 3:7])[0],
+                robot_gravity=gravity,
                 target=target,
                 cmd_target=self._target,
                 current=-1 if fresh else self.player.frame_node(self.graph.num_frames),
