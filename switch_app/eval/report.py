@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import binomtest
 
 from switch_app.eval.metrics import METRIC_NAMES, pooled_means
 from switch_app.eval.trials import TrialResult
@@ -30,6 +31,7 @@ COLUMNS: tuple[tuple[str, str, bool], ...] = (
 )
 """Paper Table I columns: (key, header, higher is better)."""
 EXTRA_COLUMNS = (
+    ("ssr_ci", "SSR 95 % CI"),
     ("switch_rate", "switches ok (%)"),
     ("time_to_reach", "t_reach (s)"),
     ("falls", "falls"),
@@ -37,7 +39,22 @@ EXTRA_COLUMNS = (
     ("estops", "e-stops"),
     ("recoveries", "recoveries"),
 )
-"""Columns after the paper's: per-switch success, mean time to reach a target, event counts."""
+"""Columns after the paper's: SSR's interval, per-switch success, mean time to reach a
+target, event counts."""
+CONFIDENCE = 0.95
+"""Level of the Wilson score intervals given with SSR and the recovery rate."""
+
+
+def success_interval(successes: int, trials: int) -> tuple[float, float]:
+    """Return the Wilson score interval (%) of a success rate at :data:`CONFIDENCE`.
+
+    With 50 trials a level, 49 successes give 89.5-99.6 %: two policies (or two versions of
+    the library) whose SSRs differ by a few points are not told apart by one seed's trials.
+    """
+    if trials == 0:
+        return (float("nan"), float("nan"))
+    ci = binomtest(successes, trials).proportion_ci(confidence_level=CONFIDENCE, method="wilson")
+    return (100.0 * float(ci.low), 100.0 * float(ci.high))
 
 
 @dataclass(frozen=True)
@@ -49,6 +66,8 @@ class LevelSummary:
     trials: int
     ssr: float
     """Trials that reached every target and never failed, %."""
+    ssr_ci: tuple[float, float]
+    """Wilson score interval of SSR at :data:`CONFIDENCE`, %."""
     switch_rate: float
     """Commanded targets reached (before any failure), %."""
     time_to_reach: float
@@ -80,11 +99,13 @@ def summarise_level(policy: str, level: str, results: Sequence[TrialResult]) -> 
     reached = [ok for r in results for ok in r.reached]
     times = [t for r in results for t in r.time_to_reach if t is not None]
     falls = sum(r.falls for r in results)
+    wins = sum(bool(r.success) for r in results)
     return LevelSummary(
         policy=policy,
         level=level,
         trials=len(results),
         ssr=100.0 * _mean([float(r.success) for r in results]),
+        ssr_ci=success_interval(wins, len(results)),
         switch_rate=100.0 * _mean([float(x) for x in reached]),
         time_to_reach=_mean(times),
         nr=means["nr"],
@@ -106,7 +127,9 @@ def summarise(results: Sequence[TrialResult]) -> list[LevelSummary]:
 
 
 # --- markdown -----------------------------------------------------------------------------------
-def _fmt(v: float, key: str) -> str:
+def _fmt(v: float | tuple[float, float], key: str) -> str:
+    if isinstance(v, tuple):
+        return "–" if math.isnan(v[0]) else f"{v[0]:.0f}–{v[1]:.0f}"
     if isinstance(v, float) and math.isnan(v):
         return "–"
     if key in ("falls", "estops", "recoveries"):
@@ -195,6 +218,8 @@ class RecoverySummary:
     """Trials in which the robot stood up again after its fall, %."""
     recovery_rate: float
     """Trials that resumed tracking the commanded skill, %."""
+    recovery_ci: tuple[float, float]
+    """Wilson score interval of the recovery rate at :data:`CONFIDENCE`, %."""
     time_to_resume: float
     """Mean time from the push to resumed tracking, over recovered trials, s."""
     estops: int
@@ -219,6 +244,7 @@ def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
                 on_back=100.0 * _mean([float(r.landed == "back") for r in rs]),
                 stood_up=100.0 * _mean([float(r.stood_up) for r in rs]),
                 recovery_rate=100.0 * _mean([float(r.resume_time is not None) for r in rs]),
+                recovery_ci=success_interval(sum(r.resume_time is not None for r in rs), len(rs)),
                 time_to_resume=_mean(times),
                 estops=sum(r.estops for r in rs),
                 by_landing=_by_landing(rs),
@@ -241,15 +267,15 @@ def recovery_table(rows: Sequence[RecoverySummary]) -> str:
     """Markdown table of the push-recovery scenario."""
     lines = [
         "| Method | recovery | fell (%) | on back (%) | stood up (%) | recovered (%) ↑ "
-        "| time to resume (s) ↓ | e-stops | recovered by landing |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| recovered 95 % CI | time to resume (s) ↓ | e-stops | recovered by landing |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         t = "–" if math.isnan(r.time_to_resume) else f"{r.time_to_resume:.2f}"
         land = ", ".join(f"{k} {a}/{n}" for k, (a, n) in r.by_landing.items()) or "–"
         lines.append(
             f"| {r.policy} (n={r.trials}) | {r.mode} | {r.fell:.1f} | {r.on_back:.1f} "
-            f"| {r.stood_up:.1f} | {r.recovery_rate:.1f} "
+            f"| {r.stood_up:.1f} | {r.recovery_rate:.1f} | {_fmt(r.recovery_ci, 'ci')} "
             f"| {t} | {r.estops} | {land} |"
         )
     return "\n".join(lines) + "\n"
@@ -257,7 +283,10 @@ def recovery_table(rows: Sequence[RecoverySummary]) -> str:
 
 # --- plots --------------------------------------------------------------------------------------
 def plot_levels(rows: Sequence[LevelSummary], path: Path) -> Path:
-    """Plot grouped bars per metric: one group per level, one bar per policy."""
+    """Plot grouped bars per metric: one group per level, one bar per policy.
+
+    SSR's bars carry their Wilson intervals (:data:`CONFIDENCE`) as error bars.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -271,8 +300,14 @@ def plot_levels(rows: Sequence[LevelSummary], path: Path) -> Path:
     for ax, (key, header, _) in zip(axes.flat, COLUMNS, strict=True):
         for i, p in enumerate(policies):
             by_level = {r.level: getattr(r, key) for r in rows if r.policy == p}
-            vals = [by_level.get(lv, np.nan) for lv in levels]
-            ax.bar(x + (i - (len(policies) - 1) / 2) * width, vals, width, label=p)
+            vals = np.array([by_level.get(lv, np.nan) for lv in levels])
+            yerr = None
+            if key == "ssr":
+                cis = {r.level: r.ssr_ci for r in rows if r.policy == p}
+                lo_hi = np.array([cis.get(lv, (np.nan, np.nan)) for lv in levels]).reshape(-1, 2)
+                yerr = np.stack([vals - lo_hi[:, 0], lo_hi[:, 1] - vals])
+            offset = (i - (len(policies) - 1) / 2) * width
+            ax.bar(x + offset, vals, width, label=p, yerr=yerr, capsize=3)
         ax.set_xticks(x, levels)
         ax.set_title(header)
         if key == "ssr":

@@ -14,6 +14,7 @@ from switch_app.eval.report import (
     plot_levels,
     recovery_table,
     report_dict,
+    success_interval,
     summarise,
     summarise_recovery,
     write_json,
@@ -87,6 +88,30 @@ def test_eval_markdown_table_has_the_paper_layout():
     assert all(line.count("|") == lines[0].count("|") for line in lines)
 
 
+def _wilson(k, n, z=1.959964):
+    p = k / n
+    mid = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return 100 * (mid - half), 100 * (mid + half)
+
+
+@pytest.mark.parametrize(("k", "n"), [(49, 50), (45, 50), (0, 20), (50, 50), (18, 30)])
+def test_eval_success_interval_is_wilsons(k, n):
+    lo, hi = success_interval(k, n)
+    assert (lo, hi) == pytest.approx(_wilson(k, n), abs=1e-3)
+    assert lo <= 100 * k / n <= hi
+
+
+def test_eval_success_interval_narrows_with_trials_and_shows_in_the_table():
+    assert np.diff(success_interval(45, 50)) > np.diff(success_interval(450, 500))
+    rows = summarise(_results())
+    assert rows[0].ssr_ci == pytest.approx(_wilson(1, 2), abs=1e-3)
+    easy_a = next(ln for ln in markdown_table(rows).splitlines() if ln.startswith("| a (n=2)"))
+    lo, hi = _wilson(1, 2)
+    assert f"| {lo:.0f}–{hi:.0f} |" in easy_a
+    assert all(np.isnan(success_interval(0, 0)))
+
+
 def test_eval_json_and_plots_are_written(tmp_path):
     results = _results()
     rows = summarise(results)
@@ -112,7 +137,8 @@ def test_eval_recovery_summary_rates_and_times():
     assert [(r.mode, r.recovery_rate) for r in rows] == [("scheduler", 100.0), ("none", 0.0)]
     assert rows[0].time_to_resume == pytest.approx(5.0)
     assert (rows[0].on_back, rows[0].stood_up, rows[1].on_back) == (50.0, 100.0, 0.0)
-    assert "| a (n=2) | scheduler | 0.0 | 50.0 | 100.0 | 100.0 | 5.00 |" in recovery_table(rows)
+    table = recovery_table(rows)
+    assert "| a (n=2) | scheduler | 0.0 | 50.0 | 100.0 | 100.0 | 34–100 | 5.00 |" in table
     assert rows[0].by_landing == {"back": (1, 1), "side": (1, 1)}
     assert rows[1].by_landing == {"front": (0, 1)}
     assert "| back 1/1, side 1/1 |" in recovery_table(rows)
