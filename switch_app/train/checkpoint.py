@@ -33,6 +33,8 @@ VERSION = 1
 TRAINING, POLICY = "training", "policy"
 _REQUIRED = ("format", "version", "kind", "actor", "obs_normalizer", "metadata", "iteration")
 _TRAINING_ONLY = ("critic", "optimizer", "learning_rate", "sampler", "rng", "progress")
+_TRAINING_OPTIONAL = ("anchor",)
+"""Kept in a training checkpoint when the run has one, never shipped (``anchor_decay``)."""
 
 
 class CheckpointError(ValueError):
@@ -140,7 +142,7 @@ def normalizer_stats(model: torch.nn.Module) -> dict:
 
 def policy_checkpoint(training: dict) -> dict:
     """Strip a training checkpoint to the shipped policy (weights, normaliser, metadata)."""
-    out = {k: v for k, v in training.items() if k not in _TRAINING_ONLY}
+    out = {k: v for k, v in training.items() if k not in _TRAINING_ONLY + _TRAINING_OPTIONAL}
     out["kind"] = POLICY
     return out
 

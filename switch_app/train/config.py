@@ -137,6 +137,14 @@ class TrainConfig:
     """Env steps at the start of a run in which only the critic learns (actor frozen, learning
     rate held). For a warm start whose critic was trained beside another actor (the shipped
     ``train_state.pt`` pairs the v14 1.98 M actor with its 3.96 M critic)."""
+    anchor_decay: float = 0.0
+    """Share of the actor's weight change since the warm start (``--init-from``) undone after
+    every update: ``w <- w + anchor_decay * (w_start - w)`` (L2-SP, Li et al. 2018, decoupled
+    like AdamW's weight decay but toward the start). A change PPO keeps making survives; one
+    it makes once decays with a half-life of ln 2 / anchor_decay updates. 0: off. Every warm
+    start of sessions 7-9 lost skills the shipped policy had (the get-up from real falls
+    within 0.4 M steps at any step size, switching in the levels) while PPO worked on the
+    sampler's hard segments. Needs ``--init-from``; logged as ``loss/anchor_distance``."""
     total_steps: int = 20_000_000
     """Budget in env steps (all envs together); training progress = steps done / this."""
     seed: int = 0

@@ -96,7 +96,8 @@ def plot_training_curves(rows: list[dict], path: Path) -> Path:
         "tracking error": ["error/mpbpe", "error/g_mpbpe", "error/mpjpe"],
         "losses": ["loss/value", "loss/surrogate"],
         "curricula": [k for k in rows[-1] if k.startswith("curriculum/")],
-        "PPO": ["approx_kl", "clip_fraction", "explained_variance"],
+        "PPO": ["approx_kl", "clip_fraction", "explained_variance"]
+        + (["loss/anchor_distance"] if "loss/anchor_distance" in rows[-1] else []),
         "failures per min of each skill (50-iteration mean)": [
             k for k in rows[-1] if k.startswith(SKILL_FALLS_PREFIX)
         ],

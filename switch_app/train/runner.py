@@ -145,6 +145,8 @@ class Runner:
         """Env steps whose reference showed each skill, this iteration."""
         self._skill_fails = np.zeros(len(library.skill_names))
         """Failed episodes by the skill their reference showed when they failed."""
+        self.anchor: dict[str, torch.Tensor] | None = None
+        """The warm start's actor parameters when ``anchor_decay`` > 0 (see :meth:`init_from`)."""
 
     def _metadata(self, library: MotionLibrary, graph_hash: str) -> dict:
         env = self.env.env
@@ -199,6 +201,8 @@ class Runner:
         there and resumed is the same run.
         """
         cfg, alg, env = self.cfg, self.alg, self.env
+        if cfg.anchor_decay > 0 and self.anchor is None:
+            raise ValueError("train.anchor_decay > 0 needs a warm start (--init-from) to pull to")
         batch = env.num_envs * cfg.ppo.num_steps_per_env
         num_iterations = math.ceil(cfg.total_steps / batch)
         if stop_at is not None:
@@ -257,7 +261,10 @@ class Runner:
         """Run rsl_rl's PPO update; with ``actor_frozen`` only the critic's weights move."""
         alg = self.alg
         if not actor_frozen:
-            return alg.update()
+            losses = alg.update()
+            if self.anchor is not None:
+                losses["anchor_distance"] = self._anchor_step()
+            return losses
         actor, schedule = alg.get_policy(), alg.schedule
         actor.requires_grad_(False)  # no gradient: Adam skips the actor's weights
         alg.schedule = "fixed"  # KL is 0 here, and the adaptive rate would climb to its cap
@@ -266,6 +273,18 @@ class Runner:
         finally:
             actor.requires_grad_(True)
             alg.schedule = schedule
+
+    def _anchor_step(self) -> float:
+        """Move the actor's weights ``anchor_decay`` of the way back to the warm start's.
+
+        Returns the L2 distance of the actor's weights from the warm start's afterwards.
+        """
+        decay, sq = self.cfg.anchor_decay, 0.0
+        with torch.no_grad():
+            for name, p in self.alg.get_policy().named_parameters():
+                p.lerp_(self.anchor[name], decay)
+                sq += float(((p - self.anchor[name]) ** 2).sum())
+        return math.sqrt(sq)
 
     def _collect(self, obs):
         """Roll out ``num_steps_per_env`` steps, then compute the GAE returns (rsl_rl)."""
@@ -354,6 +373,7 @@ class Runner:
             "optimizer": alg.optimizer.state_dict(),
             "learning_rate": float(alg.learning_rate),
             "obs_normalizer": ckpt_io.normalizer_stats(alg.get_policy()),
+            **({"anchor": self.anchor} if self.anchor is not None else {}),
             "metadata": self.metadata,
             "config": to_primitive(self.cfg),
             "iteration": self.iteration,
@@ -398,6 +418,8 @@ class Runner:
         alg.critic.load_state_dict(ckpt["critic"])
         alg.optimizer.load_state_dict(ckpt["optimizer"])
         self._set_learning_rate(float(ckpt["learning_rate"]))
+        if "anchor" in ckpt and self.cfg.anchor_decay > 0:
+            self.anchor = {k: v.clone() for k, v in ckpt["anchor"].items()}
         self.iteration, self.env_steps = int(ckpt["iteration"]), int(ckpt["env_steps"])
         self.sampler.load_state_dict({k: v.numpy() for k, v in ckpt["sampler"].items()})
         torch.set_rng_state(ckpt["rng"]["torch"])
@@ -425,6 +447,9 @@ class Runner:
         ckpt = ckpt_io.load_checkpoint(path)
         ckpt_io.check_compatible(ckpt, Path(path), self.metadata, WARM_START_FIELDS)
         self.alg.get_policy().load_state_dict(ckpt["actor"])
+        if self.cfg.anchor_decay > 0:
+            actor = self.alg.get_policy()
+            self.anchor = {k: p.detach().clone() for k, p in actor.named_parameters()}
         if "critic" in ckpt:
             self.alg.critic.load_state_dict(ckpt["critic"])
         if "learning_rate" in ckpt and self.cfg.ppo.schedule == "adaptive":

@@ -293,3 +293,47 @@ def test_init_from_refuses_another_observation_layout(trained, library, tmp_path
     with pytest.raises(CheckpointError, match="does not match"):
         runner.init_from(src / POLICY_FILE)
     runner.close()
+
+
+def _distance(runner, source):
+    """L2 distance of the runner's actor weights from a checkpoint's."""
+    now = runner.alg.get_policy().state_dict()
+    weights = [k for k in source["actor"] if not k.startswith("obs_normalizer")]  # a count
+    return float(sum(((now[k] - source["actor"][k]) ** 2).sum() for k in weights) ** 0.5)
+
+
+def test_anchor_pulls_the_actor_back_toward_its_warm_start(library, trained, tmp_path):
+    """Same seed and start: with the anchor the actor ends nearer its warm start, the distance
+    is logged, and a resumed run takes the anchor (not its own start) along."""
+    _, _, src = trained
+    source = load_checkpoint(src / TRAIN_STATE)
+    dist = {}
+    for decay in (0.0, 0.5):
+        cfg = replace(tiny_cfg(iterations=2), anchor_decay=decay)
+        runner = Runner(cfg, library, TINY_EDGES, tmp_path / str(decay))
+        runner.init_from(src / TRAIN_STATE)
+        runner.learn()
+        dist[decay] = _distance(runner, source)
+        runner.close()
+    assert 0 < dist[0.5] < 0.7 * dist[0.0], dist
+    with open(tmp_path / "0.5" / LOG_FILE) as f:
+        logged = [float(r["loss/anchor_distance"]) for r in csv.DictReader(f)]
+    assert len(logged) == 2 and logged[-1] == pytest.approx(dist[0.5], rel=1e-4)
+    assert "anchor" in load_checkpoint(tmp_path / "0.5" / TRAIN_STATE)
+    assert "anchor" not in load_checkpoint(tmp_path / "0.5" / POLICY_FILE)  # shipped: small
+    cfg = replace(tiny_cfg(iterations=3), anchor_decay=0.5)
+    resumed = Runner(cfg, library, TINY_EDGES, tmp_path)
+    resumed.load(tmp_path / "0.5" / TRAIN_STATE)
+    names = {k for k, _ in resumed.alg.get_policy().named_parameters()}
+    assert set(resumed.anchor) == names
+    for k in names:
+        torch.testing.assert_close(resumed.anchor[k], source["actor"][k])
+    resumed.close()
+
+
+def test_anchor_needs_a_warm_start(library, tmp_path):
+    cfg = replace(tiny_cfg(iterations=1), anchor_decay=0.1)
+    runner = Runner(cfg, library, TINY_EDGES, tmp_path)
+    with pytest.raises(ValueError, match="init-from"):
+        runner.learn()
+    runner.close()
