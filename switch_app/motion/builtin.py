@@ -83,9 +83,23 @@ edge); sitting further back the seat cannot lift without the robot tipping back 
 CROUCH_TIME = 3.0
 """Duration of the squat-to-crouch descent (and of get_up's rise back to the squat), s."""
 SIT_BACK = 0.18
-"""How far behind the ankles the pelvis sits on the floor (leaning back from the crouch), m."""
+"""How far behind the ankles the pelvis sits on the floor in get_up (leaning back from the
+crouch), m."""
 SIT_PITCH = -0.6
-"""Pelvis pitch target sitting on the floor (leaning back), rad."""
+"""Pelvis pitch target sitting on the floor in get_up (leaning back), rad."""
+LIE_DOWN_SIT_BACK = 0.22
+"""SIT_BACK of lie_down's sitting pose, m: 4 cm further back than get_up's, so the hip can
+pitch the pelvis up to LIE_DOWN_SIT_PITCH without reaching its limit."""
+LIE_DOWN_SIT_PITCH = -0.45
+"""SIT_PITCH of lie_down's sitting pose, rad: more upright than get_up's (-0.6).
+
+While lie_down stretches one leg out, seat and the other heel carry the body. With the
+pelvis back at 34 deg the shipped policy tipped onto its back there in level trials that
+start on, or hop into, those frames (on its own it sits at 20-26 deg); at 26 deg it holds
+them. get_up keeps SIT_PITCH: its knee-up is what a robot that fell and lies on its back has
+to get through, and there the shipped policy was trained, and gets up more often, with
+the pelvis further back (52 % of 64 held-out falls against 44 % with both upright).
+"""
 LIE_PITCH = -1.35
 """Pelvis pitch approaching lying on the back; the floor tasks settle the rest, rad."""
 FOOT_RAISE = 0.06
@@ -382,20 +396,28 @@ def _crouch_down(tl: Timeline, q0: np.ndarray) -> None:
     tl.wait(0.2)
 
 
-def _sit_down(tl: Timeline, q0: np.ndarray) -> None:
+def _sit_down(tl: Timeline, q0: np.ndarray, back: float, pitch: float) -> None:
     """From the crouch, lean back onto the seat: balance is let go once the seat carries."""
-    x = tl.value("lfoot")[0] - SIT_BACK
+    x = tl.value("lfoot")[0] - back
     tl.move(1.2, w_com=[0.0], w_pelvis=SEATED_W, advance=False)
     com = tl.value("com")  # a key of its own, retargeted below
-    tl.move(2.4, joints=_sit_joints(q0), pelvis=[x, 0, 0.15, 0, SIT_PITCH, 0], com=com)
+    tl.move(2.4, joints=_sit_joints(q0), pelvis=[x, 0, 0.15, 0, pitch, 0], com=com)
     q = tl.probe()
     tl.retarget("pelvis", pelvis_pose(q))
     # The (weightless) COM target follows, so get_up can fade the COM task back in from it.
     tl.retarget("com", _com_xy(q))
 
 
-def _lie_down_timeline() -> tuple[Timeline, dict[str, dict[str, np.ndarray]]]:
-    """Return lie_down's timeline and its channel values at the squat, sit and lying keys."""
+def _lie_down_timeline(
+    back: float = SIT_BACK, pitch: float = SIT_PITCH
+) -> tuple[Timeline, dict[str, dict[str, np.ndarray]]]:
+    """Return lie_down's timeline and its channel values at the squat, sit and lying keys.
+
+    Args:
+        back: how far behind the ankles the pelvis sits, m (lie_down: LIE_DOWN_SIT_BACK).
+        pitch: the sitting pelvis' pitch target, rad (lie_down: LIE_DOWN_SIT_PITCH).
+
+    """
     tl = Timeline(standing_channels())
     q0, p0 = tl.value("joints"), tl.value("pelvis")
     poses = {}
@@ -405,7 +427,7 @@ def _lie_down_timeline() -> tuple[Timeline, dict[str, dict[str, np.ndarray]]]:
     poses["squat"] = tl.last()
     _crouch_down(tl, q0)
     poses["crouch"] = tl.last()
-    _sit_down(tl, q0)
+    _sit_down(tl, q0, back, pitch)
     poses["sit"] = tl.last()
     _legs_out(tl, q0)
     _lie_back_straight(tl, q0)
@@ -423,7 +445,8 @@ def _straight_joints(q0: np.ndarray, hip: float) -> np.ndarray:
 
 def lie_down() -> MotionClip:
     """Build lie_down: squat, crouch, lean back onto the seat, stretch legs, lie back, ~14 s."""
-    return clip_from_timeline("lie_down", _lie_down_timeline()[0], FPS, tags=("ground",))
+    tl = _lie_down_timeline(LIE_DOWN_SIT_BACK, LIE_DOWN_SIT_PITCH)[0]
+    return clip_from_timeline("lie_down", tl, FPS, tags=("ground",))
 
 
 GET_UP_HOLD_S = 1.5
@@ -585,13 +608,18 @@ LIE_BACK_TIME = 1.8
 
 
 def get_up(lying: MotionClip | None = None) -> MotionClip:
-    """Build get_up from lie_down's last pose: sit up, knees up, crouch, rise, ~14 s.
+    """Build get_up from lying on the back: sit up, knees up, crouch, rise, ~14 s.
+
+    It starts from the lying pose of a lie_down that sits like get_up (SIT_BACK, SIT_PITCH).
+    The built-in lie_down sits more upright (LIE_DOWN_SIT_*) and so lies 5 cm further back
+    with the ankles 0.04 rad apart from get_up's first frame: a cross-skill edge of the graph
+    joins them.
 
     The sit-up keeps the legs straight: with the knees up the legs are too light a
     counterweight for the upper body, and in physics they lifted instead of the torso.
 
     Args:
-        lying: the lie_down clip whose last frame this skill starts from (built if None).
+        lying: the lie_down clip whose last frame seeds the IK (built if None).
 
     """
     lying = lying or lie_down()

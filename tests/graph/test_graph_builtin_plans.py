@@ -52,3 +52,18 @@ def test_the_old_gap_weight_hops_out_mid_rise(library, tmp_path):
     cfg = GraphCfg(hop_distance_weight=3.0)
     heights = _first_exit_heights(library, cfg, "stand", tmp_path)
     assert min(heights) < 0.5, heights
+
+
+def test_lie_down_hands_over_to_get_up_where_it_ends(library):
+    """lie_down sits more upright than get_up and ends 0.04 rad off get_up's first frame: the
+    plan from its last frame to get_up hops straight to get_up's start, without buffers."""
+    graph, _, _ = load_or_build(library, GraphCfg(), None)
+    table = compute_values(graph, target_prefix(graph, "get_up", SchedulerCfg().tau))
+    lie = graph.skill_index("lie_down")
+    last = int(graph.skill_offsets[lie]) + library["lie_down"].num_frames - 1
+    path = reconstruct_path(graph, table, last)
+    assert path.reached and len(path.transitions) == 1
+    t = path.transitions[0]
+    assert graph.trans_num_buffers[t] == 0 and graph.trans_distance[t] < 1.0
+    up = int(graph.skill_offsets[graph.skill_index("get_up")])
+    assert graph.trans_dst[t] - up < 5  # within get_up's first 0.1 s of lying still
