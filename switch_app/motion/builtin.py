@@ -94,11 +94,11 @@ LIE_DOWN_SIT_PITCH = -0.45
 """SIT_PITCH of lie_down's sitting pose, rad: more upright than get_up's (-0.6).
 
 While lie_down stretches one leg out, seat and the other heel carry the body. With the
-pelvis back at 34 deg the shipped policy tipped onto its back there in level trials that
-start on, or hop into, those frames (on its own it sits at 20-26 deg); at 26 deg it holds
-them. get_up keeps SIT_PITCH: its knee-up is what a robot that fell and lies on its back has
-to get through, and there the shipped policy was trained, and gets up more often, with
-the pelvis further back (52 % of 64 held-out falls against 44 % with both upright).
+pelvis back at 34 deg the session-5 policy (v14) tipped onto its back there in level trials
+that start on, or hop into, those frames (on its own it sits at 20-26 deg); at 26 deg it
+holds them. get_up keeps SIT_PITCH: its knee-up is what a robot that fell and lies on its
+back has to get through, and v14 was trained there, and gets up more often, with the pelvis
+further back (52 % of 64 held-out falls against 44 % with both upright).
 """
 LIE_PITCH = -1.35
 """Pelvis pitch approaching lying on the back; the floor tasks settle the rest, rad."""
