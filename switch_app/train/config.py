@@ -135,8 +135,9 @@ class TrainConfig:
     """Which of SG / B / C are on (set by the preset)."""
     critic_warmup_steps: int = 0
     """Env steps at the start of a run in which only the critic learns (actor frozen, learning
-    rate held). For a warm start whose critic was trained beside another actor (the shipped
-    ``train_state.pt`` pairs the v14 1.98 M actor with its 3.96 M critic)."""
+    rate held). For a warm start whose critic was trained beside another actor (v14's
+    ``train_state.pt`` paired its 1.98 M actor with its 3.96 M critic; v29, warm-started from
+    it, used 200 000)."""
     anchor_decay: float = 0.0
     """Share of the actor's weight change since the warm start (``--init-from``) undone after
     every update: ``w <- w + anchor_decay * (w_start - w)`` (L2-SP, Li et al. 2018, decoupled

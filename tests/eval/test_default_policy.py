@@ -21,10 +21,10 @@ DEFAULT = paths.POLICIES_DIR / "default" / "checkpoint.pt"
 pytestmark = pytest.mark.skipif(not DEFAULT.is_file(), reason=f"{DEFAULT} is not there")
 
 HELD = ("stand", "kungfu", "kick", "lie_down")
-"""Skills the shipped policy (v14 at 1.98 M, session 5) switches into from stand live and plays
-to their end without a fall or an e-stop. walk and dance do too (13 s each, left out for
-time); the session-3 policy held only stand and kungfu (its lie_down was e-stopped three
-times)."""
+"""Skills the shipped policy (v29 at 3.70 M, session 10; v14 before it) switches into from
+stand live and plays to their end without a fall or an e-stop. walk and dance do too (13 s
+each, left out for time); the session-3 policy held only stand and kungfu (its lie_down was
+e-stopped three times)."""
 
 
 @pytest.mark.parametrize("skill", HELD)
