@@ -99,13 +99,13 @@ def summarise_level(policy: str, level: str, results: Sequence[TrialResult]) -> 
     reached = [ok for r in results for ok in r.reached]
     times = [t for r in results for t in r.time_to_reach if t is not None]
     falls = sum(r.falls for r in results)
-    wins = sum(bool(r.success) for r in results)
+    wins = [bool(r.success) for r in results]
     return LevelSummary(
         policy=policy,
         level=level,
         trials=len(results),
-        ssr=100.0 * _mean([float(r.success) for r in results]),
-        ssr_ci=success_interval(wins, len(results)),
+        ssr=100.0 * _mean([float(w) for w in wins]),
+        ssr_ci=success_interval(sum(wins), len(wins)),
         switch_rate=100.0 * _mean([float(x) for x in reached]),
         time_to_reach=_mean(times),
         nr=means["nr"],
@@ -127,9 +127,13 @@ def summarise(results: Sequence[TrialResult]) -> list[LevelSummary]:
 
 
 # --- markdown -----------------------------------------------------------------------------------
+def _fmt_interval(ci: tuple[float, float]) -> str:
+    return "–" if math.isnan(ci[0]) else f"{ci[0]:.0f}–{ci[1]:.0f}"
+
+
 def _fmt(v: float | tuple[float, float], key: str) -> str:
     if isinstance(v, tuple):
-        return "–" if math.isnan(v[0]) else f"{v[0]:.0f}–{v[1]:.0f}"
+        return _fmt_interval(v)
     if isinstance(v, float) and math.isnan(v):
         return "–"
     if key in ("falls", "estops", "recoveries"):
@@ -235,6 +239,7 @@ def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
     out = []
     for (policy, mode), rs in groups.items():
         times = [r.resume_time for r in rs if r.resume_time is not None]
+        resumed = [r.resume_time is not None for r in rs]
         out.append(
             RecoverySummary(
                 policy=policy,
@@ -243,8 +248,8 @@ def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
                 fell=100.0 * _mean([float(r.falls > 0) for r in rs]),
                 on_back=100.0 * _mean([float(r.landed == "back") for r in rs]),
                 stood_up=100.0 * _mean([float(r.stood_up) for r in rs]),
-                recovery_rate=100.0 * _mean([float(r.resume_time is not None) for r in rs]),
-                recovery_ci=success_interval(sum(r.resume_time is not None for r in rs), len(rs)),
+                recovery_rate=100.0 * _mean([float(x) for x in resumed]),
+                recovery_ci=success_interval(sum(resumed), len(resumed)),
                 time_to_resume=_mean(times),
                 estops=sum(r.estops for r in rs),
                 by_landing=_by_landing(rs),
@@ -275,7 +280,7 @@ def recovery_table(rows: Sequence[RecoverySummary]) -> str:
         land = ", ".join(f"{k} {a}/{n}" for k, (a, n) in r.by_landing.items()) or "–"
         lines.append(
             f"| {r.policy} (n={r.trials}) | {r.mode} | {r.fell:.1f} | {r.on_back:.1f} "
-            f"| {r.stood_up:.1f} | {r.recovery_rate:.1f} | {_fmt(r.recovery_ci, 'ci')} "
+            f"| {r.stood_up:.1f} | {r.recovery_rate:.1f} | {_fmt_interval(r.recovery_ci)} "
             f"| {t} | {r.estops} | {land} |"
         )
     return "\n".join(lines) + "\n"
