@@ -111,11 +111,24 @@ def resolve_train_config(cmd: TrainCommandConfig) -> TrainConfig:
     return cfg
 
 
+def edges_hash(edges: np.ndarray) -> str:
+    """Return the identity of a training edge set: ``edges-`` + sha256 of its int64 rows.
+
+    This, not the skill graph's cache key, is the run's ``graph_hash``: the key also covers
+    deployment-only settings (``switch_penalty``, ``hop_distance_weight``,
+    ``count_buffer_steps``), which the policy never sees, and a change to one of them must not
+    stop a run from resuming.
+    """
+    rows = np.ascontiguousarray(edges, dtype=np.int64)
+    return "edges-" + hashlib.sha256(rows.tobytes()).hexdigest()
+
+
 def load_edges(cmd: TrainCommandConfig, library: MotionLibrary) -> tuple[np.ndarray, str]:
-    """Return (edges (E, 5), their hash): the skill graph's transitions or an --edges file."""
+    """Return (edges (E, 5), ``edges_hash``): the skill graph's transitions or an --edges file."""
     if cmd.edges is None:
         graph, _, _ = load_or_build(library, cache_dir=cmd.graph_cache)
-        return edges_from_graph(graph), graph.key
+        edges = edges_from_graph(graph)
+        return edges, edges_hash(edges)
     path = cmd.edges
     try:
         raw = np.load(path) if path.suffix == ".npy" else np.loadtxt(path, delimiter=",", ndmin=2)
@@ -127,7 +140,7 @@ def load_edges(cmd: TrainCommandConfig, library: MotionLibrary) -> tuple[np.ndar
             f"{', '.join(EDGE_COLUMNS)}; got shape {raw.shape}"
         )
     edges = np.ascontiguousarray(raw, dtype=np.int64)
-    return edges, "edges-" + hashlib.sha256(edges.tobytes()).hexdigest()
+    return edges, edges_hash(edges)
 
 
 def check_run_folder(cmd: TrainCommandConfig) -> Path:

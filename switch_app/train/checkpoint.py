@@ -122,8 +122,14 @@ def first_difference(saved: object, current: object, where: str) -> str | None:
 def check_compatible(ckpt: dict, path: Path, metadata: dict, fields: tuple[str, ...]) -> None:
     """Refuse a checkpoint whose ``metadata[field]`` differs from the env's, naming both."""
     for name in fields:
-        d = first_difference(ckpt["metadata"].get(name), metadata.get(name), name)
+        old = ckpt["metadata"].get(name)
+        d = first_difference(old, metadata.get(name), name)
         if d:
+            if name == "graph_hash" and not str(old).startswith("edges-"):
+                d += (
+                    " (written before graph_hash named the training edges; start a new run "
+                    "from it with --init-from)"
+                )
             raise CheckpointError(f"{path}: checkpoint does not match this env: {d}")
 
 

@@ -114,7 +114,8 @@ class Runner:
     ):
         """Build the run; ``edges`` is (E, 5) ``p, i, q, j, n_buffer`` (ignored without SG).
 
-        ``graph_hash`` names where the edges came from (the skill graph's cache key).
+        ``graph_hash`` identifies the edges (``cli.train.edges_hash``: their content, so a
+        change of deployment-only graph costs keeps a run resumable).
         """
         cfg = replace(cfg, env=replace(cfg.env, seed=cfg.seed))
         _check_motion_rate(library, cfg.env.dt)

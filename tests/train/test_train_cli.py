@@ -42,21 +42,50 @@ def test_control_rate_rescales_in_one_place():
     assert cfg.env.reward.terms["action_rate"].weight == pytest.approx(-0.5 / 4)
 
 
-def test_tiny_run_json_and_resume(tmp_path, capsys):
+def tiny_command(tmp_path, json: bool = False) -> TrainCommandConfig:
+    """A one-iteration +SG run on the tiny library, everything under ``tmp_path``."""
     lib = tmp_path / "lib"
     save_library(lib, list(tiny_library().clips))
-    cmd = TrainCommandConfig(
+    return TrainCommandConfig(
         out=tmp_path / "run",
         motions=str(lib),
         preset="base_sg",
-        json=True,
+        json=json,
         onnx=False,
         graph_cache=tmp_path / "graphs",
         train=tiny_cfg(iterations=1),
     )
+
+
+def test_tiny_run_json_and_resume(tmp_path, capsys):
+    cmd = tiny_command(tmp_path, json=True)
     summary = run_train(cmd)
     assert json.loads(capsys.readouterr().out)["iterations"] == 1 == summary["iterations"]
     with pytest.raises(SystemExit, match="--resume"):
         run_train(cmd)
     again = run_train(replace(cmd, resume=True, steps=2 * 64))
     assert again["iterations"] == 2 and again["env_steps"] == 128
+
+
+def test_resume_survives_a_deployment_cost_change_but_not_other_edges(tmp_path, monkeypatch):
+    """graph_hash names the training edges: lambda_sw may change between runs, the hops not."""
+    import switch_app.cli.train as train_cli
+    from switch_app.graph import GraphCfg, load_or_build
+
+    cmd = tiny_command(tmp_path)
+    first = run_train(cmd)
+    assert first["graph_hash"].startswith("edges-")
+
+    def graph_with(cfg):
+        monkeypatch.setattr(
+            train_cli,
+            "load_or_build",
+            lambda library, cache_dir: load_or_build(library, cfg, cache_dir),
+        )
+
+    graph_with(GraphCfg(switch_penalty=37.0, hop_distance_weight=1.0))  # deployment only
+    again = run_train(replace(cmd, resume=True, steps=2 * 64))
+    assert again["graph_hash"] == first["graph_hash"] and again["iterations"] == 2
+    graph_with(GraphCfg(source_stride=1))  # hops from every frame: other training edges
+    with pytest.raises(SystemExit, match="graph_hash"):
+        run_train(replace(cmd, resume=True, steps=3 * 64))

@@ -343,3 +343,18 @@ def test_anchor_needs_a_warm_start_and_a_share(library, trained, tmp_path):
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
         runner.learn()
     runner.close()
+
+
+def test_a_run_from_before_edge_hashes_is_refused_with_the_way_on():
+    """A graph_hash that is a graph cache key (no ``edges-``) says to use --init-from."""
+    from pathlib import Path
+
+    from switch_app.train.checkpoint import check_compatible
+
+    old = {"metadata": {"graph_hash": "3f2a9c"}}
+    with pytest.raises(CheckpointError, match=r"run\.pt.*graph_hash.*--init-from"):
+        check_compatible(old, Path("run.pt"), {"graph_hash": "edges-1b"}, ("graph_hash",))
+    new = {"metadata": {"graph_hash": "edges-aa"}}
+    with pytest.raises(CheckpointError) as e:
+        check_compatible(new, Path("run.pt"), {"graph_hash": "edges-1b"}, ("graph_hash",))
+    assert "--init-from" not in str(e.value)
