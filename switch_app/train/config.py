@@ -159,6 +159,10 @@ class TrainConfig:
     progress_bar: bool = True
     """Show a tqdm bar with ETA over the step budget."""
 
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.anchor_decay <= 1.0:
+            raise ValueError(f"train.anchor_decay must lie in [0, 1], got {self.anchor_decay}")
+
 
 def make_switch_cfg() -> TrainConfig:
     """Return the full method: skill graph + buffers + curricula."""

@@ -202,8 +202,6 @@ class Runner:
         there and resumed is the same run.
         """
         cfg, alg, env = self.cfg, self.alg, self.env
-        if not 0.0 <= cfg.anchor_decay <= 1.0:
-            raise ValueError(f"train.anchor_decay must lie in [0, 1], got {cfg.anchor_decay}")
         if cfg.anchor_decay > 0 and self.anchor is None:
             raise ValueError(
                 "train.anchor_decay > 0 needs weights to pull to: --init-from a checkpoint, or "

@@ -89,3 +89,9 @@ def test_resume_survives_a_deployment_cost_change_but_not_other_edges(tmp_path, 
     graph_with(GraphCfg(source_stride=1))  # hops from every frame: other training edges
     with pytest.raises(SystemExit, match="graph_hash"):
         run_train(replace(cmd, resume=True, steps=3 * 64))
+
+
+def test_an_anchor_share_outside_0_1_is_a_parse_error(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--out", "x", "--train.anchor-decay", "2"])
+    assert e.value.code != 0 and "anchor_decay must lie in" in capsys.readouterr().err

@@ -331,18 +331,14 @@ def test_anchor_pulls_the_actor_back_toward_its_warm_start(library, trained, tmp
     resumed.close()
 
 
-def test_anchor_needs_a_warm_start_and_a_share(library, trained, tmp_path):
+def test_anchor_needs_a_warm_start_and_a_share(library, tmp_path):
     cfg = replace(tiny_cfg(iterations=1), anchor_decay=0.1)
     runner = Runner(cfg, library, TINY_EDGES, tmp_path)
     with pytest.raises(ValueError, match="init-from"):
         runner.learn()
     runner.close()
-    _, _, src = trained
-    runner = Runner(replace(cfg, anchor_decay=1.5), library, TINY_EDGES, tmp_path)
-    runner.init_from(src / TRAIN_STATE)
-    with pytest.raises(ValueError, match=r"\[0, 1\]"):
-        runner.learn()
-    runner.close()
+    with pytest.raises(ValueError, match=r"anchor_decay must lie in \[0, 1\], got 1.5"):
+        replace(cfg, anchor_decay=1.5)  # refused with the config, before any env is built
 
 
 def test_a_run_from_before_edge_hashes_is_refused_with_the_way_on():
