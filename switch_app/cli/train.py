@@ -15,7 +15,6 @@ Every field of the TrainConfig tree is overridable as ``--train.<path>``; ``--pr
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import signal
 import sys
@@ -36,7 +35,7 @@ from switch_app.train.checkpoint import CheckpointError
 from switch_app.train.config import PRESETS, AblationCfg, TrainConfig
 from switch_app.train.export import export_onnx
 from switch_app.train.runner import TRAIN_STATE, Runner
-from switch_app.train.sampling import EDGE_COLUMNS, edges_from_graph
+from switch_app.train.sampling import EDGE_COLUMNS, edges_from_graph, edges_hash
 
 # RewardTerm.func is a plain function: tyro keeps it fixed but warns once per term (also when
 # `switch` parses this module's config, hence module level).
@@ -109,18 +108,6 @@ def resolve_train_config(cmd: TrainCommandConfig) -> TrainConfig:
     if cmd.num_envs is not None:
         cfg = replace(cfg, env=replace(cfg.env, num_envs=cmd.num_envs))
     return cfg
-
-
-def edges_hash(edges: np.ndarray) -> str:
-    """Return the identity of a training edge set: ``edges-`` + sha256 of its int64 rows.
-
-    This, not the skill graph's cache key, is the run's ``graph_hash``: the key also covers
-    deployment-only settings (``switch_penalty``, ``hop_distance_weight``,
-    ``count_buffer_steps``), which the policy never sees, and a change to one of them must not
-    stop a run from resuming.
-    """
-    rows = np.ascontiguousarray(edges, dtype=np.int64)
-    return "edges-" + hashlib.sha256(rows.tobytes()).hexdigest()
 
 
 def load_edges(cmd: TrainCommandConfig, library: MotionLibrary) -> tuple[np.ndarray, str]:

@@ -114,7 +114,7 @@ class Runner:
     ):
         """Build the run; ``edges`` is (E, 5) ``p, i, q, j, n_buffer`` (ignored without SG).
 
-        ``graph_hash`` identifies the edges (``cli.train.edges_hash``: their content, so a
+        ``graph_hash`` identifies the edges (``sampling.edges_hash``: their content, so a
         change of deployment-only graph costs keeps a run resumable).
         """
         cfg = replace(cfg, env=replace(cfg.env, seed=cfg.seed))

@@ -21,6 +21,7 @@ module needs no graph API.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from typing import Literal
 
@@ -295,3 +296,15 @@ def edges_from_graph(graph) -> np.ndarray:
     fs, fi = np.asarray(graph.frame_skill), np.asarray(graph.frame_index)
     cols = (fs[s], fi[s], fs[d], fi[d], np.asarray(graph.trans_num_buffers))
     return np.stack(cols, axis=1).astype(np.int64).reshape(-1, len(EDGE_COLUMNS))
+
+
+def edges_hash(edges: np.ndarray) -> str:
+    """Return the identity of a training edge set: ``edges-`` + sha256 of its int64 rows.
+
+    This, not the skill graph's cache key, is the run's ``graph_hash``: the key also covers
+    deployment-only settings (``switch_penalty``, ``hop_distance_weight``,
+    ``count_buffer_steps``), which the policy never sees, and a change to one of them must not
+    stop a run from resuming.
+    """
+    rows = np.ascontiguousarray(edges, dtype=np.int64)
+    return "edges-" + hashlib.sha256(rows.tobytes()).hexdigest()
