@@ -114,4 +114,5 @@ def build_graph(library: MotionLibrary, cfg: GraphCfg | None = None, key: str = 
         cfg,
         key=key,
         library_name=library.name,
+        height_gap=np.abs(height[src] - height[dst]),
     )

@@ -73,6 +73,20 @@ class GraphCfg:
     level, one machine kind: SSR 94 / 88 / 84 % at 3, 98 / 90 / 90 % at 5, 96 / 90 / 88 % at
     8; push recovery 18 / 30 at 3 and 5. Training samples hops by failure rate, not by this
     cost."""
+    hop_height_free: float = 0.05
+    """Root (pelvis) height gap a hop bridges at no extra deployment cost, m."""
+    hop_height_weight: float = 2500.0
+    """Deployment cost per m of a hop's root-height gap beyond ``hop_height_free`` (in
+    consecutive-step units; 0 = off). A hop's buffers last at most 0.2 s, and d weighs the
+    height like one joint, so at 0 the planner took kungfu's horse stance (root 0.56 m) into
+    lie_down's squat (0.40 m) with 2 buffer steps: a 16 cm drop in 0.06 s that sat the robot
+    down hard. From kungfu frames 150-216 commanded to get_up, v29 was e-stopped on that hop
+    in 8 of 12 trials, and in 0 of 12 with the hops into lie_down's squat removed (it then
+    plays kungfu to its end and enters lie_down standing). 2500 makes the 16 cm gap cost
+    275, more than the 2-5 s of frames the hop saves; a 5 cm gap stays free. v29, 50 level
+    trials a level at seeds 0 and 1: e-stops 46 -> 34 (hard, seed 0: 18 -> 8), SSR 281 -> 283
+    of 300; push recovery unchanged (39 of 60, seeds 7 and 8). Training samples hops by
+    failure rate, so this changes no training edge."""
     count_buffer_steps: bool = True
     """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
     costs 1 like a consecutive step) when True, and d + lambda_sw when False."""
@@ -86,6 +100,8 @@ class GraphCfg:
             raise ValueError("switch_penalty must be >= 0 and max_distance a number")
         if not self.hop_distance_weight >= 0:
             raise ValueError("hop_distance_weight must be >= 0")
+        if not (self.hop_height_free >= 0 and self.hop_height_weight >= 0):
+            raise ValueError("hop_height_free and hop_height_weight must be >= 0")
         if self.buffer_rule not in ("skillmimic", "linear", "none"):
             raise ValueError(f"unknown buffer_rule '{self.buffer_rule}'")
 

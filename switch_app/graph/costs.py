@@ -9,13 +9,17 @@ the single knob ``buffer_distance_scale`` reads as "distance one buffer step bri
 At the default scale 10, a median LAFAN1 nearest-neighbour gap (d ~ 50) gets 5 nodes (0.1 s)
 and the cap (10 nodes, 0.2 s) is reached at d = 100, where ``max_distance`` cuts edges.
 
+A hop whose root (pelvis) heights differ by more than ``hop_height_free`` also pays
+``hop_height_weight`` per m of the excess at deployment (w_z below): buffers last at most
+0.2 s, too short to drop or rise a squat's depth.
+
 Costs on a hop u -> b_1 -> ... -> b_N -> v (N buffer nodes, N + 1 edges):
 - training weight: d on the first edge, 0 on the buffer edges (total d, the paper's w_train);
-- deployment cost: w_d * d + lambda_sw on the first edge and 1 per buffer edge when
-  ``count_buffer_steps`` (total w_d * d + lambda_sw + N: buffer steps take time just like
-  the consecutive steps that cost 1, so a long bridge is not free), else
-  (w_d * d + lambda_sw) / (N + 1) on every edge (with w_d = 1, total d + lambda_sw: the
-  paper's formula verbatim). w_d is ``GraphCfg.hop_distance_weight``.
+- deployment cost: w_d * d + lambda_sw (+ w_z * excess height gap) on the first edge and 1
+  per buffer edge when ``count_buffer_steps`` (total w_d * d + lambda_sw + N: buffer steps
+  take time just like the consecutive steps that cost 1, so a long bridge is not free),
+  else (w_d * d + lambda_sw) / (N + 1) on every edge (with w_d = 1, total d + lambda_sw:
+  the paper's formula verbatim). w_d is ``GraphCfg.hop_distance_weight``.
 """
 
 from __future__ import annotations
@@ -39,19 +43,41 @@ def num_buffer_nodes(distance: np.ndarray, cfg: GraphCfg) -> np.ndarray:
     return np.clip(n, 0, cap).astype(np.int32)
 
 
-def hop_cost(distance: np.ndarray, num_buffers: np.ndarray, cfg: GraphCfg) -> np.ndarray:
-    """Return the total deployment cost of cross-skill hops: w_d * d + lambda_sw (+ N)."""
+def _gap_and_switch_cost(
+    distance: np.ndarray, cfg: GraphCfg, height_gap: np.ndarray | None
+) -> np.ndarray:
+    """w_d * d + lambda_sw + w_z * max(|dz| - dz_free, 0): a hop's cost before buffer steps."""
     d = cfg.hop_distance_weight * np.asarray(distance, np.float64) + cfg.switch_penalty
+    if height_gap is not None and cfg.hop_height_weight > 0:
+        over = np.maximum(np.asarray(height_gap, np.float64) - cfg.hop_height_free, 0.0)
+        d = d + cfg.hop_height_weight * over
+    return d
+
+
+def hop_cost(
+    distance: np.ndarray,
+    num_buffers: np.ndarray,
+    cfg: GraphCfg,
+    height_gap: np.ndarray | None = None,
+) -> np.ndarray:
+    """Return the total deployment cost of cross-skill hops: w_d * d + lambda_sw (+ N).
+
+    Given ``height_gap`` (m), w_z times its excess over ``hop_height_free`` is added.
+    """
+    d = _gap_and_switch_cost(distance, cfg, height_gap)
     if cfg.count_buffer_steps:
         d = d + np.asarray(num_buffers, np.float64)
     return d
 
 
 def hop_edge_costs(
-    distance: np.ndarray, num_buffers: np.ndarray, cfg: GraphCfg
+    distance: np.ndarray,
+    num_buffers: np.ndarray,
+    cfg: GraphCfg,
+    height_gap: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Return (first-edge cost (M,), per-buffer-edge cost (M,)) of hops; sums equal hop_cost."""
-    d = cfg.hop_distance_weight * np.asarray(distance, np.float64) + cfg.switch_penalty
+    d = _gap_and_switch_cost(distance, cfg, height_gap)
     n = np.asarray(num_buffers, np.float64)
     if cfg.count_buffer_steps:
         return d, np.ones_like(d)

@@ -47,6 +47,9 @@ class SkillGraph:
     """(M,) float64 state distance d (training weight)."""
     trans_num_buffers: np.ndarray
     """(M,) int32 buffer nodes N on the transition."""
+    trans_height_gap: np.ndarray
+    """(M,) float64 root (pelvis) height difference |z_u - z_v| of the transition, m
+    (deployment cost only)."""
     cfg: GraphCfg
     """Configuration the graph was built with (costs derive from it)."""
     key: str = ""
@@ -60,7 +63,12 @@ class SkillGraph:
             raise ValueError("skill_offsets must start at 0 and grow by >= 1 frame per skill")
         if len(self.skill_offsets) != len(self.skill_names) + 1 or len(self.features) != f:
             raise ValueError("skill_offsets / features do not match the skills")
-        for a in (self.trans_dst, self.trans_distance, self.trans_num_buffers):
+        for a in (
+            self.trans_dst,
+            self.trans_distance,
+            self.trans_num_buffers,
+            self.trans_height_gap,
+        ):
             if len(a) != m:
                 raise ValueError("transition arrays differ in length")
         if m and (self.trans_src.min() < 0 or max(self.trans_src.max(), self.trans_dst.max()) >= f):
@@ -167,7 +175,9 @@ class SkillGraph:
     @functools.cached_property
     def trans_cost(self) -> np.ndarray:
         """(M,) float64 deployment cost of each whole hop (d + lambda_sw, + N if counted)."""
-        return hop_cost(self.trans_distance, self.trans_num_buffers, self.cfg)
+        return hop_cost(
+            self.trans_distance, self.trans_num_buffers, self.cfg, self.trans_height_gap
+        )
 
     @functools.cached_property
     def edges(self) -> dict[str, np.ndarray]:
@@ -208,6 +218,7 @@ class SkillGraph:
             self.trans_dst,
             self.trans_distance,
             self.trans_num_buffers,
+            self.trans_height_gap,
         )
         return int(sum(a.nbytes for a in arrays))
 
@@ -231,7 +242,7 @@ def _edge_table(g: SkillGraph) -> dict[str, np.ndarray]:
     frames = np.arange(f, dtype=np.int64)
     consec = frames[~np.isin(frames, g.skill_offsets[1:] - 1)]
     n = g.trans_num_buffers.astype(np.int64)
-    first_cost, buffer_cost = hop_edge_costs(g.trans_distance, n, g.cfg)
+    first_cost, buffer_cost = hop_edge_costs(g.trans_distance, n, g.cfg, g.trans_height_gap)
     # Hop edge: u -> b_1 (or straight to v when N = 0).
     hop_dst = np.where(n > 0, g.trans_first_buffer, g.trans_dst)
     # Buffer edges: b_k -> b_{k+1}, and b_N -> v.
@@ -267,11 +278,13 @@ def make_graph(
     key: str = "",
     library_name: str = "",
     num_buffers: np.ndarray | None = None,
+    height_gap: np.ndarray | None = None,
 ) -> SkillGraph:
     """Assemble a SkillGraph from transitions (flat frame ids), sorting them by (src, dst).
 
     Buffer counts follow ``cfg``'s rule unless ``num_buffers`` is given (hand-built graphs);
-    ``features`` may be None for graphs used only for planning (zeros of width 1).
+    ``features`` may be None for graphs used only for planning (zeros of width 1);
+    ``height_gap`` (M,) is each transition's root-height difference, m (None: zeros).
     """
     offsets = np.concatenate([[0], np.cumsum(np.asarray(skill_lengths, np.int64))])
     if features is None:
@@ -279,6 +292,7 @@ def make_graph(
     src, dst = np.asarray(src, np.int64).ravel(), np.asarray(dst, np.int64).ravel()
     distance = np.asarray(distance, np.float64).ravel()
     nb = num_buffer_nodes(distance, cfg) if num_buffers is None else np.asarray(num_buffers)
+    gap = np.zeros(len(src)) if height_gap is None else np.asarray(height_gap, np.float64).ravel()
     order = np.lexsort((dst, src))
     pairs = np.stack([src[order], dst[order]], axis=1)
     if len(pairs) > 1 and np.any(np.all(pairs[1:] == pairs[:-1], axis=1)):
@@ -291,6 +305,7 @@ def make_graph(
         trans_dst=dst[order],
         trans_distance=distance[order],
         trans_num_buffers=nb.astype(np.int32)[order],
+        trans_height_gap=gap[order],
         cfg=cfg,
         key=key,
         library_name=library_name,

@@ -47,9 +47,11 @@ def test_default_plans_leave_get_up_only_once_risen(library, target):
     assert min(heights) >= STOOD_Z, heights
 
 
-def test_the_old_gap_weight_hops_out_mid_rise(library, tmp_path):
-    """The check can fail: with w_d = 3 the plan to stand leaves get_up at 0.32 m for kungfu."""
-    cfg = GraphCfg(hop_distance_weight=3.0)
+def test_cheap_hops_leave_get_up_before_it_rises(library, tmp_path):
+    """The check can fail: with the paper's cost (w_d = 1), lambda_sw = 10 and no height cost
+    the plans to stand hop out of get_up while it still lies or sits. (Session 8's mid-rise
+    exit at w_d = 3, get_up's 0.32 m frame to kungfu, no longer appears on this library.)"""
+    cfg = GraphCfg(hop_distance_weight=1.0, switch_penalty=10.0, hop_height_weight=0.0)
     heights = _first_exit_heights(library, cfg, "stand", tmp_path)
     assert min(heights) < 0.5, heights
 
@@ -67,3 +69,36 @@ def test_lie_down_hands_over_to_get_up_where_it_ends(library):
     assert graph.trans_num_buffers[t] == 0 and graph.trans_distance[t] < 1.0
     up = int(graph.skill_offsets[graph.skill_index("get_up")])
     assert graph.trans_dst[t] - up < 5  # within get_up's first 0.1 s of lying still
+
+
+def _first_hop_heights(library, cfg: GraphCfg, skill: str, frames, target: str, cache_dir=None):
+    """(root height at the first hop's source, at its destination) of plans skill[f] -> target."""
+    graph, _, _ = load_or_build(library, cfg, cache_dir)
+    table = compute_values(graph, target_prefix(graph, target, SchedulerCfg().tau))
+    z = np.concatenate([c.root_pos_w[:, 2] for c in library.clips])
+    out = []
+    for f in frames:
+        path = reconstruct_path(graph, table, graph.frame_node(skill, f))
+        assert path.reached, f"{skill}[{f}] -> {target}: no path"
+        a, b = path.segments[0], path.segments[1]
+        out.append((float(z[a.last_node]), float(z[graph.reference_frame(b.first_node)])))
+    return out
+
+
+HORSE_STANCE = range(150, 222, 6)
+"""kungfu frames in its horse stance (root at 0.56 m)."""
+
+
+@pytest.mark.parametrize("target", ["get_up", "stand"])
+def test_plans_from_the_horse_stance_do_not_jump_in_height(library, target):
+    """From kungfu's horse stance the first hop bridges at most 5 cm of root height: it waits
+    for kungfu to rise rather than drop into lie_down's squat (0.40 m) or jump to standing."""
+    for src, dst in _first_hop_heights(library, GraphCfg(), "kungfu", HORSE_STANCE, target):
+        assert abs(src - dst) <= GraphCfg().hop_height_free + 1e-6, (src, dst)
+
+
+def test_without_the_height_cost_the_horse_stance_drops_into_the_squat(library, tmp_path):
+    """The check can fail: without the cost the plan to get_up hops 0.56 m -> 0.40 m."""
+    cfg = GraphCfg(hop_height_weight=0.0)
+    hops = _first_hop_heights(library, cfg, "kungfu", HORSE_STANCE, "get_up", tmp_path)
+    assert max(src - dst for src, dst in hops) > 0.15, hops
