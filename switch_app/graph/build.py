@@ -103,6 +103,7 @@ def build_graph(library: MotionLibrary, cfg: GraphCfg | None = None, key: str = 
     lengths = [c.num_frames for c in library.clips]
     offsets = np.concatenate([[0], np.cumsum(lengths)])
     height = np.concatenate([c.root_pos_w[:, 2] for c in library.clips])
+    vz = np.concatenate([np.gradient(c.root_pos_w[:, 2]) * c.fps for c in library.clips])
     src, dst, d = cross_skill_neighbours(features, offsets, cfg, root_height=height)
     return make_graph(
         library.skill_names,
@@ -115,4 +116,5 @@ def build_graph(library: MotionLibrary, cfg: GraphCfg | None = None, key: str = 
         key=key,
         library_name=library.name,
         height_gap=np.abs(height[src] - height[dst]),
+        vz_gap=np.abs(vz[src] - vz[dst]),
     )

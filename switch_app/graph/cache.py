@@ -25,9 +25,9 @@ from switch_app.graph.config import GraphCfg
 from switch_app.graph.skill_graph import SkillGraph
 from switch_app.motion.library import MotionLibrary
 
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 """Bump when the stored arrays or their meaning change: old files then miss (2: the lying-safe
-heading of ``features.yaw_from_quat_wxyz``; 3: ``trans_height_gap``)."""
+heading of ``features.yaw_from_quat_wxyz``; 3: ``trans_height_gap``; 4: ``trans_vz_gap``)."""
 
 _ARRAYS = (
     "skill_offsets",
@@ -37,6 +37,7 @@ _ARRAYS = (
     "trans_distance",
     "trans_num_buffers",
     "trans_height_gap",
+    "trans_vz_gap",
 )
 
 

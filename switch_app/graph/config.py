@@ -87,6 +87,17 @@ class GraphCfg:
     trials a level at seeds 0 and 1: e-stops 46 -> 34 (hard, seed 0: 18 -> 8), SSR 281 -> 283
     of 300; push recovery unchanged (39 of 60, seeds 7 and 8). Training samples hops by
     failure rate, so this changes no training edge."""
+    hop_vz_free: float = 0.1
+    """Root vertical-velocity gap a hop bridges at no extra deployment cost, m/s."""
+    hop_vz_weight: float = 1500.0
+    """Deployment cost per m/s of a hop's root vertical-velocity gap beyond ``hop_vz_free``
+    (0 = off). d has the joints' velocities but not the root's, so after the height cost the
+    planner still took kungfu's horse stance (still, 0.56 m) into lie_down frame 63, where the
+    reference passes 0.56 m sinking at 0.34 m/s: the robot sank faster, landed on its seat and
+    tipped back (3 of the failed seed-0 level trials reach get_up only through that fall).
+    1500 with 0.1 m/s free makes that 0.34 m/s gap cost 360. v29, 300 level trials (seeds 0,
+    1), on top of the height cost: e-stops 34 -> 30, E_g-mpbpe 0.109 -> 0.107 m, SSR 283
+    both; push recovery unchanged (39 of 60)."""
     count_buffer_steps: bool = True
     """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
     costs 1 like a consecutive step) when True, and d + lambda_sw when False."""
@@ -100,8 +111,9 @@ class GraphCfg:
             raise ValueError("switch_penalty must be >= 0 and max_distance a number")
         if not self.hop_distance_weight >= 0:
             raise ValueError("hop_distance_weight must be >= 0")
-        if not (self.hop_height_free >= 0 and self.hop_height_weight >= 0):
-            raise ValueError("hop_height_free and hop_height_weight must be >= 0")
+        gaps = (self.hop_height_free, self.hop_height_weight, self.hop_vz_free, self.hop_vz_weight)
+        if not all(x >= 0 for x in gaps):
+            raise ValueError("hop_height_* and hop_vz_* must be >= 0")
         if self.buffer_rule not in ("skillmimic", "linear", "none"):
             raise ValueError(f"unknown buffer_rule '{self.buffer_rule}'")
 

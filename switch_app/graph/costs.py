@@ -11,7 +11,9 @@ and the cap (10 nodes, 0.2 s) is reached at d = 100, where ``max_distance`` cuts
 
 A hop whose root (pelvis) heights differ by more than ``hop_height_free`` also pays
 ``hop_height_weight`` per m of the excess at deployment (w_z below): buffers last at most
-0.2 s, too short to drop or rise a squat's depth.
+0.2 s, too short to drop or rise a squat's depth. Likewise a hop whose root vertical
+velocities differ by more than ``hop_vz_free`` pays ``hop_vz_weight`` per m/s of the excess
+(a still stance into a reference that is sitting down).
 
 Costs on a hop u -> b_1 -> ... -> b_N -> v (N buffer nodes, N + 1 edges):
 - training weight: d on the first edge, 0 on the buffer edges (total d, the paper's w_train);
@@ -43,14 +45,23 @@ def num_buffer_nodes(distance: np.ndarray, cfg: GraphCfg) -> np.ndarray:
     return np.clip(n, 0, cap).astype(np.int32)
 
 
-def _gap_and_switch_cost(
-    distance: np.ndarray, cfg: GraphCfg, height_gap: np.ndarray | None
-) -> np.ndarray:
-    """w_d * d + lambda_sw + w_z * max(|dz| - dz_free, 0): a hop's cost before buffer steps."""
+def _excess(gap: np.ndarray | None, free: float, weight: float) -> np.ndarray | float:
+    """Return weight * max(gap - free, 0), or 0 without gaps."""
+    if gap is None or weight == 0:
+        return 0.0
+    return weight * np.maximum(np.asarray(gap, np.float64) - free, 0.0)
+
+
+def _gap_and_switch_cost(distance: np.ndarray, cfg: GraphCfg, root_gap: tuple | None) -> np.ndarray:
+    """Return a hop's cost before buffer steps: w_d * d + lambda_sw + the root's excess.
+
+    ``root_gap`` is (|dz| (M,) m, |dvz| (M,) m/s) or None (no root cost).
+    """
     d = cfg.hop_distance_weight * np.asarray(distance, np.float64) + cfg.switch_penalty
-    if height_gap is not None and cfg.hop_height_weight > 0:
-        over = np.maximum(np.asarray(height_gap, np.float64) - cfg.hop_height_free, 0.0)
-        d = d + cfg.hop_height_weight * over
+    if root_gap is not None:
+        dz, dvz = root_gap
+        d = d + _excess(dz, cfg.hop_height_free, cfg.hop_height_weight)
+        d = d + _excess(dvz, cfg.hop_vz_free, cfg.hop_vz_weight)
     return d
 
 
@@ -58,13 +69,13 @@ def hop_cost(
     distance: np.ndarray,
     num_buffers: np.ndarray,
     cfg: GraphCfg,
-    height_gap: np.ndarray | None = None,
+    root_gap: tuple | None = None,
 ) -> np.ndarray:
     """Return the total deployment cost of cross-skill hops: w_d * d + lambda_sw (+ N).
 
-    Given ``height_gap`` (m), w_z times its excess over ``hop_height_free`` is added.
+    Given ``root_gap`` (|dz| m, |dvz| m/s), their excess costs are added.
     """
-    d = _gap_and_switch_cost(distance, cfg, height_gap)
+    d = _gap_and_switch_cost(distance, cfg, root_gap)
     if cfg.count_buffer_steps:
         d = d + np.asarray(num_buffers, np.float64)
     return d
@@ -74,10 +85,10 @@ def hop_edge_costs(
     distance: np.ndarray,
     num_buffers: np.ndarray,
     cfg: GraphCfg,
-    height_gap: np.ndarray | None = None,
+    root_gap: tuple | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Return (first-edge cost (M,), per-buffer-edge cost (M,)) of hops; sums equal hop_cost."""
-    d = _gap_and_switch_cost(distance, cfg, height_gap)
+    d = _gap_and_switch_cost(distance, cfg, root_gap)
     n = np.asarray(num_buffers, np.float64)
     if cfg.count_buffer_steps:
         return d, np.ones_like(d)

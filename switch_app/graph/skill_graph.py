@@ -50,6 +50,9 @@ class SkillGraph:
     trans_height_gap: np.ndarray
     """(M,) float64 root (pelvis) height difference |z_u - z_v| of the transition, m
     (deployment cost only)."""
+    trans_vz_gap: np.ndarray
+    """(M,) float64 root vertical-velocity difference |vz_u - vz_v| of the transition, m/s
+    (deployment cost only)."""
     cfg: GraphCfg
     """Configuration the graph was built with (costs derive from it)."""
     key: str = ""
@@ -68,6 +71,7 @@ class SkillGraph:
             self.trans_distance,
             self.trans_num_buffers,
             self.trans_height_gap,
+            self.trans_vz_gap,
         ):
             if len(a) != m:
                 raise ValueError("transition arrays differ in length")
@@ -175,9 +179,12 @@ class SkillGraph:
     @functools.cached_property
     def trans_cost(self) -> np.ndarray:
         """(M,) float64 deployment cost of each whole hop (d + lambda_sw, + N if counted)."""
-        return hop_cost(
-            self.trans_distance, self.trans_num_buffers, self.cfg, self.trans_height_gap
-        )
+        return hop_cost(self.trans_distance, self.trans_num_buffers, self.cfg, self.root_gap)
+
+    @property
+    def root_gap(self) -> tuple[np.ndarray, np.ndarray]:
+        """(trans_height_gap, trans_vz_gap): what the deployment cost reads of the root."""
+        return self.trans_height_gap, self.trans_vz_gap
 
     @functools.cached_property
     def edges(self) -> dict[str, np.ndarray]:
@@ -219,6 +226,7 @@ class SkillGraph:
             self.trans_distance,
             self.trans_num_buffers,
             self.trans_height_gap,
+            self.trans_vz_gap,
         )
         return int(sum(a.nbytes for a in arrays))
 
@@ -242,7 +250,7 @@ def _edge_table(g: SkillGraph) -> dict[str, np.ndarray]:
     frames = np.arange(f, dtype=np.int64)
     consec = frames[~np.isin(frames, g.skill_offsets[1:] - 1)]
     n = g.trans_num_buffers.astype(np.int64)
-    first_cost, buffer_cost = hop_edge_costs(g.trans_distance, n, g.cfg, g.trans_height_gap)
+    first_cost, buffer_cost = hop_edge_costs(g.trans_distance, n, g.cfg, g.root_gap)
     # Hop edge: u -> b_1 (or straight to v when N = 0).
     hop_dst = np.where(n > 0, g.trans_first_buffer, g.trans_dst)
     # Buffer edges: b_k -> b_{k+1}, and b_N -> v.
@@ -279,12 +287,14 @@ def make_graph(
     library_name: str = "",
     num_buffers: np.ndarray | None = None,
     height_gap: np.ndarray | None = None,
+    vz_gap: np.ndarray | None = None,
 ) -> SkillGraph:
     """Assemble a SkillGraph from transitions (flat frame ids), sorting them by (src, dst).
 
     Buffer counts follow ``cfg``'s rule unless ``num_buffers`` is given (hand-built graphs);
     ``features`` may be None for graphs used only for planning (zeros of width 1);
-    ``height_gap`` (M,) is each transition's root-height difference, m (None: zeros).
+    ``height_gap`` / ``vz_gap`` (M,) are each transition's root height / vertical-velocity
+    differences, m and m/s (None: zeros).
     """
     offsets = np.concatenate([[0], np.cumsum(np.asarray(skill_lengths, np.int64))])
     if features is None:
@@ -292,7 +302,11 @@ def make_graph(
     src, dst = np.asarray(src, np.int64).ravel(), np.asarray(dst, np.int64).ravel()
     distance = np.asarray(distance, np.float64).ravel()
     nb = num_buffer_nodes(distance, cfg) if num_buffers is None else np.asarray(num_buffers)
-    gap = np.zeros(len(src)) if height_gap is None else np.asarray(height_gap, np.float64).ravel()
+
+    def per_hop(a):
+        return np.zeros(len(src)) if a is None else np.asarray(a, np.float64).ravel()
+
+    gap, vgap = per_hop(height_gap), per_hop(vz_gap)
     order = np.lexsort((dst, src))
     pairs = np.stack([src[order], dst[order]], axis=1)
     if len(pairs) > 1 and np.any(np.all(pairs[1:] == pairs[:-1], axis=1)):
@@ -306,6 +320,7 @@ def make_graph(
         trans_distance=distance[order],
         trans_num_buffers=nb.astype(np.int32)[order],
         trans_height_gap=gap[order],
+        trans_vz_gap=vgap[order],
         cfg=cfg,
         key=key,
         library_name=library_name,

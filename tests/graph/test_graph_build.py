@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import make_synthetic_clip
@@ -45,20 +47,25 @@ def test_hop_costs_sum_over_the_chain():
     assert hop_cost(np.array([20.0]), np.array([2]), cfg)[0] == 30.0
 
 
-def test_a_height_gap_beyond_the_free_one_costs_per_metre():
+def test_root_gaps_beyond_the_free_ones_cost_per_unit():
     cfg = GraphCfg(switch_penalty=10.0, hop_distance_weight=1.0, hop_height_weight=2500.0)
-    d, n = np.array([20.0, 20.0, 20.0]), np.array([2, 2, 2])
-    gap = np.array([0.03, 0.05, 0.16])  # free, at the free gap, 11 cm beyond it
-    np.testing.assert_allclose(hop_cost(d, n, cfg, gap), [32.0, 32.0, 32.0 + 2500 * 0.11])
-    first, per_buf = hop_edge_costs(d, n, cfg, gap)
-    np.testing.assert_allclose(first + 2 * per_buf, hop_cost(d, n, cfg, gap))
-    np.testing.assert_allclose(hop_cost(d, n, cfg), 32.0)  # no gaps given: no height cost
+    cfg = replace(cfg, hop_vz_weight=1500.0, hop_vz_free=0.1)
+    d, n = np.array([20.0, 20.0, 20.0, 20.0]), np.array([2, 2, 2, 2])
+    dz = np.array([0.03, 0.05, 0.16, 0.0])  # free, at the free gap, 11 cm beyond it, none
+    dvz = np.array([0.0, 0.1, 0.0, 0.34])  # ..., 0.24 m/s beyond the free 0.1
+    want = [32.0, 32.0, 32.0 + 2500 * 0.11, 32.0 + 1500 * 0.24]
+    np.testing.assert_allclose(hop_cost(d, n, cfg, (dz, dvz)), want)
+    first, per_buf = hop_edge_costs(d, n, cfg, (dz, dvz))
+    np.testing.assert_allclose(first + 2 * per_buf, want)
+    np.testing.assert_allclose(hop_cost(d, n, cfg), 32.0)  # no gaps given: no root cost
 
 
-def test_built_graphs_carry_each_hops_root_height_gap(library):
+def test_built_graphs_carry_each_hops_root_gaps(library):
     g = build_graph(library, GraphCfg())
     z = np.concatenate([c.root_pos_w[:, 2] for c in library.clips])
+    vz = np.concatenate([np.gradient(c.root_pos_w[:, 2]) * c.fps for c in library.clips])
     np.testing.assert_allclose(g.trans_height_gap, np.abs(z[g.trans_src] - z[g.trans_dst]))
+    np.testing.assert_allclose(g.trans_vz_gap, np.abs(vz[g.trans_src] - vz[g.trans_dst]))
 
 
 def test_source_frames_include_the_last_frame():

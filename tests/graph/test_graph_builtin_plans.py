@@ -71,18 +71,26 @@ def test_lie_down_hands_over_to_get_up_where_it_ends(library):
     assert graph.trans_dst[t] - up < 5  # within get_up's first 0.1 s of lying still
 
 
-def _first_hop_heights(library, cfg: GraphCfg, skill: str, frames, target: str, cache_dir=None):
-    """(root height at the first hop's source, at its destination) of plans skill[f] -> target."""
+def _first_hop_root(library, cfg: GraphCfg, skill: str, frames, target: str, cache_dir=None):
+    """Root (height, vertical velocity) at the first hop's source and destination of plans
+    skill[f] -> target: a list of ((z_u, vz_u), (z_v, vz_v)), m and m/s."""
     graph, _, _ = load_or_build(library, cfg, cache_dir)
     table = compute_values(graph, target_prefix(graph, target, SchedulerCfg().tau))
     z = np.concatenate([c.root_pos_w[:, 2] for c in library.clips])
+    vz = np.concatenate([np.gradient(c.root_pos_w[:, 2]) * c.fps for c in library.clips])
     out = []
     for f in frames:
         path = reconstruct_path(graph, table, graph.frame_node(skill, f))
         assert path.reached, f"{skill}[{f}] -> {target}: no path"
-        a, b = path.segments[0], path.segments[1]
-        out.append((float(z[a.last_node]), float(z[graph.reference_frame(b.first_node)])))
+        u, v = path.segments[0].last_node, graph.reference_frame(path.segments[1].first_node)
+        out.append(((float(z[u]), float(vz[u])), (float(z[v]), float(vz[v]))))
     return out
+
+
+def _first_hop_heights(library, cfg: GraphCfg, skill: str, frames, target: str, cache_dir=None):
+    """(root height at the first hop's source, at its destination) of plans skill[f] -> target."""
+    hops = _first_hop_root(library, cfg, skill, frames, target, cache_dir)
+    return [(u[0], v[0]) for u, v in hops]
 
 
 HORSE_STANCE = range(150, 222, 6)
@@ -102,3 +110,24 @@ def test_without_the_height_cost_the_horse_stance_drops_into_the_squat(library, 
     cfg = GraphCfg(hop_height_weight=0.0)
     hops = _first_hop_heights(library, cfg, "kungfu", HORSE_STANCE, "get_up", tmp_path)
     assert max(src - dst for src, dst in hops) > 0.15, hops
+
+
+KUNGFU_STILL = range(100, 222, 6)
+"""kungfu frames from its horse stance's start (the drift replans of session 11 put a robot
+started later in the stance back at frame 112-124)."""
+
+
+def test_plans_from_the_horse_stance_do_not_hop_into_a_sinking_reference(library):
+    """From kungfu's still stance to get_up the first hop joins root vertical velocities
+    within ``hop_vz_free``: not into lie_down frame 63, which passes the stance's height
+    sinking at 0.34 m/s."""
+    cfg = GraphCfg()
+    for (_, vz_u), (_, vz_v) in _first_hop_root(library, cfg, "kungfu", KUNGFU_STILL, "get_up"):
+        assert abs(vz_u - vz_v) <= cfg.hop_vz_free + 1e-6, (vz_u, vz_v)
+
+
+def test_without_the_velocity_cost_the_stance_hops_into_the_descent(library, tmp_path):
+    """The check can fail: without the cost a plan hops into lie_down's descent."""
+    cfg = GraphCfg(hop_vz_weight=0.0)
+    hops = _first_hop_root(library, cfg, "kungfu", KUNGFU_STILL, "get_up", tmp_path)
+    assert max(abs(u[1] - v[1]) for u, v in hops) > 0.3, hops
