@@ -203,6 +203,8 @@ def describe_plan(graph: SkillGraph, plan: Plan) -> dict[str, Any]:
             "to": _frame_name(graph, int(graph.trans_dst[t])),
             "distance": round(float(graph.trans_distance[t]), 4),
             "buffers": int(graph.trans_num_buffers[t]),
+            "height_gap": round(float(graph.trans_height_gap[t]), 4),
+            "vz_gap": round(float(graph.trans_vz_gap[t]), 4),
             "cost": round(float(graph.trans_cost[t]), 4),
         }
         for t in plan.path.transitions
@@ -232,7 +234,8 @@ def _format_plan(desc: dict[str, Any]) -> str:
     for h in desc["hops"]:
         lines.append(
             f"  hop {h['from']} -> {h['to']}: d = {h['distance']:.3f}, "
-            f"{h['buffers']} buffers, cost {h['cost']:.3f}"
+            f"{h['buffers']} buffers, root gap {100 * h['height_gap']:.1f} cm / "
+            f"{h['vz_gap']:.2f} m/s, cost {h['cost']:.3f}"
         )
     return "\n".join(lines)
 

@@ -242,6 +242,8 @@ def describe_track(graph: SkillGraph, track: Track) -> dict:
                 "to": (names[graph.frame_skill[v]], int(fi[v])),
                 "distance": float(graph.trans_distance[t]),
                 "buffers": int(graph.trans_num_buffers[t]),
+                "height_gap": float(graph.trans_height_gap[t]),
+                "vz_gap": float(graph.trans_vz_gap[t]),
             }
         )
     e = int(graph.reference_frame(np.array([track.plan.entry]))[0])

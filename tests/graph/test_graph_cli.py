@@ -54,9 +54,10 @@ def test_plan(cli, capsys, planner):
     assert out["reached"] and out["segments"][-1]["skill"] == "bow"
     assert out["segments"][-1]["frames"][0] < 2  # tau = 0.1 of 15 frames: bow:0 or bow:1
     assert all(h["distance"] >= 0 for h in out["hops"]) and out["total_cost"] > 0
+    assert all(h["height_gap"] >= 0 and h["vz_gap"] >= 0 for h in out["hops"])
     cli("plan", "--from", "wave:-1", "--to", "bow", "--planner", planner, "--no-entry-search")
     text = capsys.readouterr().out
-    assert text.startswith("entry wave:24;") and "hop wave:" in text
+    assert text.startswith("entry wave:24;") and "hop wave:" in text and "root gap" in text
 
 
 def test_plan_bad_arguments(cli):

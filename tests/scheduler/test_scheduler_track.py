@@ -103,7 +103,14 @@ def test_describe_track_is_plain_data(table):
     info = describe_track(g, build_track(g, table, plan, t, (0.0, np.zeros(2))))
     assert info["segments"] == [("a", 0, 0), ("b", 1, 2)]  # node 5 = b's frame 1
     assert info["transitions"] == [
-        {"from": ("a", 0), "to": ("b", 1), "distance": 2.0, "buffers": 2}
+        {
+            "from": ("a", 0),
+            "to": ("b", 1),
+            "distance": 2.0,
+            "buffers": 2,
+            "height_gap": 0.0,  # a hand-built graph: no root gaps given
+            "vz_gap": 0.0,
+        }
     ]
     assert info["cost"] == 5.0 and info["reached"] and info["entry"]["skill"] == "a"
 
