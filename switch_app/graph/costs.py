@@ -10,14 +10,14 @@ At the default scale 10, a median LAFAN1 nearest-neighbour gap (d ~ 50) gets 5 n
 and the cap (10 nodes, 0.2 s) is reached at d = 100, where ``max_distance`` cuts edges.
 
 A hop whose root (pelvis) heights differ by more than ``hop_height_free`` also pays
-``hop_height_weight`` per m of the excess at deployment (w_z below): buffers last at most
+``hop_height_weight`` per m of the excess at deployment: buffers last at most
 0.2 s, too short to drop or rise a squat's depth. Likewise a hop whose root vertical
 velocities differ by more than ``hop_vz_free`` pays ``hop_vz_weight`` per m/s of the excess
 (a still stance into a reference that is sitting down).
 
 Costs on a hop u -> b_1 -> ... -> b_N -> v (N buffer nodes, N + 1 edges):
 - training weight: d on the first edge, 0 on the buffer edges (total d, the paper's w_train);
-- deployment cost: w_d * d + lambda_sw (+ w_z * excess height gap) on the first edge and 1
+- deployment cost: w_d * d + lambda_sw (+ the root's excess costs) on the first edge and 1
   per buffer edge when ``count_buffer_steps`` (total w_d * d + lambda_sw + N: buffer steps
   take time just like the consecutive steps that cost 1, so a long bridge is not free),
   else (w_d * d + lambda_sw) / (N + 1) on every edge (with w_d = 1, total d + lambda_sw:
@@ -65,22 +65,6 @@ def _gap_and_switch_cost(distance: np.ndarray, cfg: GraphCfg, root_gap: tuple | 
     return d
 
 
-def hop_cost(
-    distance: np.ndarray,
-    num_buffers: np.ndarray,
-    cfg: GraphCfg,
-    root_gap: tuple | None = None,
-) -> np.ndarray:
-    """Return the total deployment cost of cross-skill hops: w_d * d + lambda_sw (+ N).
-
-    Given ``root_gap`` (|dz| m, |dvz| m/s), their excess costs are added.
-    """
-    d = _gap_and_switch_cost(distance, cfg, root_gap)
-    if cfg.count_buffer_steps:
-        d = d + np.asarray(num_buffers, np.float64)
-    return d
-
-
 def hop_edge_costs(
     distance: np.ndarray,
     num_buffers: np.ndarray,
@@ -94,3 +78,18 @@ def hop_edge_costs(
         return d, np.ones_like(d)
     share = d / (n + 1.0)
     return share, share
+
+
+def hop_cost(
+    distance: np.ndarray,
+    num_buffers: np.ndarray,
+    cfg: GraphCfg,
+    root_gap: tuple | None = None,
+) -> np.ndarray:
+    """Return the total deployment cost of cross-skill hops: w_d * d + lambda_sw (+ N).
+
+    Given ``root_gap`` (|dz| m, |dvz| m/s), their excess costs are added. It is the sum of
+    the hop's chain of edges, ``hop_edge_costs``.
+    """
+    first, per_buffer = hop_edge_costs(distance, num_buffers, cfg, root_gap)
+    return first + np.asarray(num_buffers, np.float64) * per_buffer

@@ -302,9 +302,9 @@ def edges_hash(edges: np.ndarray) -> str:
     """Return the identity of a training edge set: ``edges-`` + sha256 of its int64 rows.
 
     This, not the skill graph's cache key, is the run's ``graph_hash``: the key also covers
-    deployment-only settings (``switch_penalty``, ``hop_distance_weight``,
-    ``count_buffer_steps``), which the policy never sees, and a change to one of them must not
-    stop a run from resuming.
+    deployment-only settings (``switch_penalty``, ``hop_distance_weight``, the ``hop_height_*``
+    and ``hop_vz_*`` root costs, ``count_buffer_steps``), which the policy never sees, and a
+    change to one of them must not stop a run from resuming.
     """
     rows = np.ascontiguousarray(edges, dtype=np.int64)
     return "edges-" + hashlib.sha256(rows.tobytes()).hexdigest()
