@@ -21,7 +21,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
@@ -33,6 +33,7 @@ from switch_app.app.logging import RerunCfg, RerunLogger
 from switch_app.app.server import App, ServerCfg
 from switch_app.app.session import Session, SessionCfg
 from switch_app.eval.runtime import Runtime, RuntimeCfg, SetPlanner
+from switch_app.graph.config import GraphCfg
 from switch_app.motion.clip import MotionError
 from switch_app.motion.library import MotionLibrary
 from switch_app.motion.manifest import load_library
@@ -79,6 +80,9 @@ class AppConfig:
     """Headless: print the report as JSON only."""
     render_hz: float = 30.0
     """Web app scene update rate, Hz."""
+    graph: GraphCfg = field(default_factory=GraphCfg)
+    """Skill graph the scheduler plans over (hop costs are deployment-only; the policy was
+    trained on the default's edges)."""
 
 
 def resolve_policy(text: str | None) -> Path | None:
@@ -107,7 +111,7 @@ def load_policy_checked(path: Path | None) -> None:
 
 def make_runtime(cfg: AppConfig, library: MotionLibrary, ckpt: Path | None) -> Runtime:
     """Build the Runtime with the policy (or none, with a warning) and the initial planner."""
-    rt_cfg = RuntimeCfg(use_onnx=cfg.onnx)
+    rt_cfg = RuntimeCfg(use_onnx=cfg.onnx, graph=cfg.graph)
     if ckpt is None:
         default = paths.POLICIES_DIR / "default" / "checkpoint.pt"
         hint = f" (e.g. --policy {default})" if default.is_file() else ""

@@ -43,6 +43,7 @@ from switch_app.eval.report import (
     write_json,
 )
 from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_tasks, with_series
+from switch_app.graph.config import GraphCfg
 from switch_app.motion.manifest import load_library
 
 NO_POLICY = "none"
@@ -87,6 +88,10 @@ class EvalConfig:
     """Trial timing and thresholds (settle, hold, timeout, failure threshold ...)."""
     recovery: PushRecoveryCfg = field(default_factory=PushRecoveryCfg)
     """Push-recovery scenario: skill, force, duration, push time."""
+    graph: GraphCfg = field(default_factory=GraphCfg)
+    """Skill graph the scheduler plans over: the hop costs (deployment-only, e.g.
+    ``--graph.hop-height-weight 0`` to compare planners) and the edges (the policy was
+    trained on the default's)."""
 
 
 def resolve_policy(text: str) -> PolicySpec:
@@ -145,7 +150,9 @@ def make_tasks(cfg: EvalConfig, specs: list[PolicySpec], plans: list[TrialPlan])
     modes = cfg.recovery_modes if cfg.scenario == "push-recovery" else ("scheduler",)
     if not modes:
         raise SystemExit("switch eval: error: --recovery-modes needs at least one mode")
-    tasks = [TrialTask(s, p, cfg.trial, m) for s in specs for m in modes for p in plans]
+    tasks = [
+        TrialTask(s, p, cfg.trial, m, graph=cfg.graph) for s in specs for m in modes for p in plans
+    ]
     return with_series(tasks, cfg.trial.series_trials)
 
 
@@ -193,6 +200,7 @@ def run_eval(cfg: EvalConfig) -> dict:
         "push_force": cfg.push_force,
         "motions": cfg.motions,
         "policies": [dataclasses.asdict(s) for s in specs],
+        "graph": dataclasses.asdict(cfg.graph),
     }
     report = report_dict(rows, results, meta)
     if cfg.out is not None:

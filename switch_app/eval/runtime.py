@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from switch_app.graph import StateFeaturizer, load_or_build
+from switch_app.graph.config import GraphCfg
 from switch_app.motion.library import MotionLibrary
 from switch_app.policy.policy import Policy, PolicyError, onnx_metadata
 from switch_app.reference.frame import FrameTable
@@ -56,6 +57,9 @@ class RuntimeCfg:
 
     scheduler: SchedulerCfg = field(default_factory=SchedulerCfg)
     """Thresholds and planner of the online scheduler."""
+    graph: GraphCfg = field(default_factory=GraphCfg)
+    """Skill graph the scheduler plans over: edges, buffers and hop costs (the policy was
+    trained on the default's edges; the hop costs are deployment-only)."""
     push_body: str = "torso_link"
     """Body that pushes act on."""
     damping_scale: float = 1.0
@@ -91,7 +95,7 @@ class Runtime:
         config: dict | None = None,
     ):
         self.cfg, self.library, self.policy = cfg, library, policy
-        self.graph, _, _ = load_or_build(library)
+        self.graph, _, _ = load_or_build(library, cfg.graph)
         self.table = FrameTable(library)
         env_cfg = env_cfg_from_checkpoint(config)
         self.scheduler = OnlineScheduler(

@@ -33,6 +33,7 @@ import numpy as np
 
 from switch_app.eval import metrics
 from switch_app.eval.levels import TrialPlan
+from switch_app.graph.config import GraphCfg
 
 
 @dataclass(frozen=True)
@@ -367,44 +368,47 @@ class TrialTask:
     mode: str = "scheduler"
     """``scheduler``: full online scheduler; ``none``: no e-stop or drift replanning."""
     keep_series: bool = False
+    graph: GraphCfg = field(default_factory=GraphCfg)
+    """Skill graph the scheduler plans over (``switch eval --graph.*``)."""
 
 
 _RUNTIMES: dict[tuple, object] = {}
-"""Per-process cache: (checkpoint, motions, mode) -> Runtime."""
+"""Per-process cache: (checkpoint, motions, mode, graph config) -> Runtime."""
 
 
-def runtime_cfg(mode: str):
+def runtime_cfg(mode: str, graph: GraphCfg | None = None):
     """RuntimeCfg of a recovery mode (the scheduler's defaults, or recovery disabled)."""
     from switch_app.eval.runtime import RuntimeCfg
     from switch_app.scheduler import SchedulerCfg
 
+    graph = GraphCfg() if graph is None else graph
     if mode == "scheduler":
-        return RuntimeCfg()
+        return RuntimeCfg(graph=graph)
     if mode == "none":
-        return RuntimeCfg(scheduler=SchedulerCfg(B=NO_RECOVERY_B, drift_replan=False))
+        return RuntimeCfg(scheduler=SchedulerCfg(B=NO_RECOVERY_B, drift_replan=False), graph=graph)
     raise ValueError(f"unknown recovery mode {mode!r}; use scheduler or none")
 
 
-def get_runtime(spec: PolicySpec, mode: str):
-    """Return this process's Runtime for (spec, mode), building it on first use."""
-    key = (spec.checkpoint, spec.motions, mode)
+def get_runtime(spec: PolicySpec, mode: str, graph: GraphCfg | None = None):
+    """Return this process's Runtime for (spec, mode, graph), building it on first use."""
+    graph = GraphCfg() if graph is None else graph
+    key = (spec.checkpoint, spec.motions, mode, graph)
     if key not in _RUNTIMES:
         from switch_app.eval.runtime import Runtime
         from switch_app.motion.manifest import load_library
 
         library = load_library(spec.motions)
+        cfg = runtime_cfg(mode, graph)
         if spec.checkpoint is None:
-            _RUNTIMES[key] = Runtime(library, None, runtime_cfg(mode))
+            _RUNTIMES[key] = Runtime(library, None, cfg)
         else:
-            _RUNTIMES[key] = Runtime.from_checkpoint(
-                Path(spec.checkpoint), library, runtime_cfg(mode)
-            )
+            _RUNTIMES[key] = Runtime.from_checkpoint(Path(spec.checkpoint), library, cfg)
     return _RUNTIMES[key]
 
 
 def run_task(task: TrialTask) -> TrialResult:
     """Run one task in this process."""
-    rt = get_runtime(task.spec, task.mode)
+    rt = get_runtime(task.spec, task.mode, task.graph)
     if task.plan.targets:
         return run_level_trial(rt, task.plan, task.cfg, task.spec.label, task.keep_series)
     return run_recovery_trial(rt, task.plan, task.cfg, task.spec.label, task.mode, task.keep_series)

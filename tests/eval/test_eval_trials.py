@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
-from switch_app.cli.evaluate import EvalConfig, resolve_policies, run_eval
+from switch_app.cli.evaluate import EvalConfig, make_tasks, resolve_policies, run_eval
 from switch_app.cli.main import parse
 from switch_app.eval.levels import PushEvent, TrialPlan, make_plans
 from switch_app.eval.trials import (
@@ -127,3 +128,32 @@ def test_a_command_whose_planned_path_needs_longer_gets_that_long():
     assert _deadline([unreached, drift], 5.0, 15.0, 0.02, cfg) == 15.0
     far = {**plan, "reach_steps": 5000}
     assert _deadline([far], 5.0, 15.0, 0.02, cfg) == 45.0  # capped by max_timeout_s
+
+
+def _first_hop_height_gap(rt, skill: str, frame: int, target: str) -> float:
+    """Root-height gap (m) of the first hop the scheduler plans from skill[frame] to target."""
+    from switch_app.scheduler.intents import RequestSkill
+
+    rt.start_at(skill, frame)
+    rt.submit(RequestSkill(target))
+    rt.tick()
+    hops = rt.snapshot()["scheduler"]["path"]["transitions"]
+    assert hops, f"{skill}[{frame}] -> {target}: no hop planned"
+    return hops[0]["height_gap"]
+
+
+def test_eval_graph_options_reach_the_scheduler(runtime):
+    """--graph.* sets the graph the trials' scheduler plans over: without the height cost the
+    plan from the end of kungfu's horse stance to get_up hops 0.57 m -> 0.76 m (onto
+    standing); with the default it waits for kungfu to rise (tests/graph pins both)."""
+    cfg = parse(["eval", "--graph.hop-height-weight", "0", *TINY_ARGS])
+    assert cfg.graph.hop_height_weight == 0.0
+    plan = TrialPlan("easy", 0, "kungfu", 210, ("get_up",))
+    tasks = make_tasks(cfg, [NONE], [plan])
+    assert [t.graph for t in tasks] == [cfg.graph]
+    free = get_runtime(NONE, "scheduler", cfg.graph)
+    assert free is not runtime and free.graph.cfg.hop_height_weight == 0.0
+    assert _first_hop_height_gap(free, "kungfu", 210, "get_up") > 0.15
+    assert _first_hop_height_gap(runtime, "kungfu", 210, "get_up") <= 0.05 + 1e-6
+    report = run_eval(dataclasses.replace(cfg, trials=1, levels="easy", json=True))
+    assert report["meta"]["graph"]["hop_height_weight"] == 0.0
