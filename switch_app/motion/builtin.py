@@ -409,13 +409,15 @@ def _sit_down(tl: Timeline, q0: np.ndarray, back: float, pitch: float) -> None:
 
 
 def _lie_down_timeline(
-    back: float = SIT_BACK, pitch: float = SIT_PITCH
+    back: float = SIT_BACK, pitch: float = SIT_PITCH, hold_squat: bool = True
 ) -> tuple[Timeline, dict[str, dict[str, np.ndarray]]]:
     """Return lie_down's timeline and its channel values at the squat, sit and lying keys.
 
     Args:
         back: how far behind the ankles the pelvis sits, m (lie_down: LIE_DOWN_SIT_BACK).
         pitch: the sitting pelvis' pitch target, rad (lie_down: LIE_DOWN_SIT_PITCH).
+        hold_squat: stop in the squat on the way down (get_up's keys); without it the
+            descent passes the squat in motion (lie_down).
 
     """
     tl = Timeline(standing_channels())
@@ -425,8 +427,11 @@ def _lie_down_timeline(
     tl.move(1.8, **_squat_pose(q0, p0))
     tl.retarget("pelvis", pelvis_pose(tl.probe()))
     poses["squat"] = tl.last()
+    t_squat = tl.cursor
     _crouch_down(tl, q0)
     poses["crouch"] = tl.last()
+    if not hold_squat:
+        tl.pass_through(t_squat, "joints", "pelvis", "com")
     _sit_down(tl, q0, back, pitch)
     poses["sit"] = tl.last()
     _legs_out(tl, q0)
@@ -443,9 +448,31 @@ def _straight_joints(q0: np.ndarray, hip: float) -> np.ndarray:
     return posture(legs, right_hip_pitch=hip, right_knee=0.2, right_ankle_pitch=0.0)
 
 
-def lie_down() -> MotionClip:
-    """Build lie_down: squat, crouch, lean back onto the seat, stretch legs, lie back, ~14 s."""
-    tl = _lie_down_timeline(LIE_DOWN_SIT_BACK, LIE_DOWN_SIT_PITCH)[0]
+LIE_DOWN_HOLDS_SQUAT = True
+"""Whether the built-in lie_down stops in the squat on its way down (see ``lie_down``).
+
+The shipped policy (v29) was trained on the held squat; flipping this changes the library
+(its hash, the graph's edges) and needs a fine-tune (session 12: v33, see TRAINING.md)."""
+
+
+def lie_down(hold_squat: bool = LIE_DOWN_HOLDS_SQUAT) -> MotionClip:
+    """Build lie_down: squat, crouch, lean back onto the seat, stretch legs, lie back, ~14 s.
+
+    A robot started at rest in the held squat cannot stay there (session 11): v29 dropped
+    to 0.19 m within 0.25 s, PD to the reference alone sank to 0.22 m within 0.6 s, and 5
+    of 300 level trials failed there. v29 does not carry the via squat either, untrained: it
+    sinks upright, ahead of the reference (session 12). Dropping the squat key instead (one
+    blend from standing to the crouch) leans the pelvis back with the COM over the ankles,
+    and the robot tipped back. get_up stops in the squat on its way up either way.
+
+    Args:
+        hold_squat: stop in the squat (root 0.40 m, at rest over frames 100-145). Without
+            it the squat is a via key of the descent (``Timeline.pass_through``), passed
+            sinking at 0.13 m/s and leaning forward as when held (pelvis pitch 0.55 rad, COM
+            3 cm ahead of the ankles).
+
+    """
+    tl = _lie_down_timeline(LIE_DOWN_SIT_BACK, LIE_DOWN_SIT_PITCH, hold_squat)[0]
     return clip_from_timeline("lie_down", tl, FPS, tags=("ground",))
 
 

@@ -2,8 +2,9 @@
 
 A :class:`Timeline` holds named *channels*, each a list of (time, value) keys. Between keys
 a channel follows a minimum-jerk profile, so velocity and acceleration are zero at every key
-and bounded in between. :func:`solve_timeline` samples the channels at the clip rate and
-solves one IK problem per frame, warm-started from the previous frame. The channels (and
+and bounded in between; a *via* key (``Timeline.pass_through``) is passed in motion instead.
+:func:`solve_timeline` samples the channels at the clip rate and solves one IK problem per
+frame, warm-started from the previous frame. The channels (and
 the IK task each one feeds) are:
 
 - ``joints`` (29,) posture targets, ``w_post`` (3,) their weights for legs, waist, arms;
@@ -74,6 +75,8 @@ class Timeline:
             k: [(0.0, np.array(v, dtype=float))] for k, v in initial.items()
         }
         self.cursor = 0.0
+        self.via: dict[str, set[float]] = {}
+        """Per channel, the times of its via keys (see ``pass_through``)."""
         self.q_probe = g1.default_qpos() if q_probe is None else np.array(q_probe, dtype=float)
         """Last probed pose; the next probe starts from it, as the per-frame IK will."""
 
@@ -112,6 +115,22 @@ class Timeline:
         t, old = self.keys[channel][-1]
         self.keys[channel][-1] = (t, np.array(value, dtype=float).reshape(old.shape))
 
+    def pass_through(self, time: float, *channels: str) -> None:
+        """Make the channels' keys at ``time`` via points, passed in motion rather than at rest.
+
+        Every plain key is a rest point of the minimum-jerk profile (zero velocity). A via
+        key is not: the channel reaches its value exactly at its time, moving at the
+        Catmull-Rom velocity (next key's value minus the previous one's, over their time
+        span), with zero acceleration, so velocity and acceleration stay continuous. The
+        first and last keys of a channel cannot be via keys.
+        """
+        for name in channels:
+            keys = self.keys[name]
+            inner = [i for i, (t, _) in enumerate(keys[1:-1], 1) if abs(t - time) < 1e-9]
+            if not inner:
+                raise ValueError(f"channel '{name}': no inner key at {time} s to pass through")
+            self.via.setdefault(name, set()).update(keys[i][0] for i in inner)
+
     def probe(self, channels: dict[str, np.ndarray] | None = None) -> np.ndarray:
         """Solve the static IK of the last key values (or ``channels``); return the qpos."""
         self.q_probe = probe(self.last() if channels is None else channels, self.q_probe)
@@ -128,21 +147,38 @@ class Timeline:
 
     def sample(self, times: np.ndarray) -> dict[str, np.ndarray]:
         """Return each channel sampled at ``times`` (T,) as a (T, dim) array."""
-        return {name: _sample_keys(keys, times) for name, keys in self.keys.items()}
+        return {
+            name: _sample_keys(keys, times, self.via.get(name, set()))
+            for name, keys in self.keys.items()
+        }
 
 
-def _sample_keys(keys: list[tuple[float, np.ndarray]], times: np.ndarray) -> np.ndarray:
-    """Piecewise minimum-jerk interpolation of (time, value) keys at ``times``."""
+def _sample_keys(
+    keys: list[tuple[float, np.ndarray]], times: np.ndarray, via: set[float] = frozenset()
+) -> np.ndarray:
+    """Interpolate (time, value) keys at ``times``, passing ``via`` key times in motion.
+
+    Quintic Hermite segments with zero acceleration at every key: zero velocity at plain
+    keys (the minimum-jerk blend) and the Catmull-Rom velocity (next minus previous value,
+    over their time span) at via keys (see ``Timeline.pass_through``).
+    """
     kt = np.array([k[0] for k in keys])
     kv = np.stack([k[1].reshape(-1) for k in keys])  # (K, dim)
+    vel = np.zeros_like(kv)
+    for i in range(1, len(keys) - 1):
+        if any(abs(kt[i] - t) < 1e-9 for t in via):
+            vel[i] = (kv[i + 1] - kv[i - 1]) / (kt[i + 1] - kt[i - 1])
     out = np.tile(kv[-1], (len(times), 1))
     for i in range(len(keys) - 1):
         span = kt[i + 1] - kt[i]
         sel = (times >= kt[i]) & (times < kt[i + 1])
         if span <= 0 or not sel.any():
             continue
-        s = min_jerk((times[sel] - kt[i]) / span)[:, None]
-        out[sel] = kv[i] + s * (kv[i + 1] - kv[i])
+        s = ((times[sel] - kt[i]) / span)[:, None]
+        blend = min_jerk(s)
+        h0 = s - 6 * s**3 + 8 * s**4 - 3 * s**5  # unit start velocity, zero at the end
+        h1 = -4 * s**3 + 7 * s**4 - 3 * s**5  # unit end velocity
+        out[sel] = kv[i] + blend * (kv[i + 1] - kv[i]) + span * (h0 * vel[i] + h1 * vel[i + 1])
     out[times < kt[0]] = kv[0]
     return out
 

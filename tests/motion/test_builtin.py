@@ -283,3 +283,47 @@ def test_hull_margin_of_a_line_support_is_the_distance_to_the_segment():
     assert quality._hull_margin(np.array([1.0, -1.0]), line) == pytest.approx(0.0, abs=1e-9)
     assert quality._hull_margin(np.array([1.0, 0.0]), line) == pytest.approx(-np.sqrt(0.5))
     assert quality._hull_margin(np.array([3.0, -3.0]), line) == pytest.approx(-np.sqrt(2.0))
+
+
+DESCENT_Z = (0.25, 0.65)
+"""Root heights (m) between standing and the crouch, where lie_down must not rest."""
+
+
+def _lie_down_descent_vz(clip) -> np.ndarray:
+    """Root vertical velocity (m/s) of lie_down's frames up to the crouch within DESCENT_Z."""
+    z = clip.root_pos_w[:, 2]
+    first_low = int(np.argmax(z < DESCENT_Z[0]))
+    vz = np.gradient(z) * clip.fps
+    sel = (z > DESCENT_Z[0]) & (z < DESCENT_Z[1]) & (np.arange(len(z)) < first_low)
+    return vz[sel]
+
+
+def test_the_via_squat_lie_down_passes_the_squat_in_motion_leaning_forward():
+    """Without the hold, the squat (0.40 m) is passed sinking, never held: a robot started
+    there cannot hold it (session 11). The COM stays ahead of the ankles while it does
+    (leaning back, the robot tipped over)."""
+    from switch_app.motion.builtin import lie_down
+
+    clip = lie_down(hold_squat=False)
+    vz = _lie_down_descent_vz(clip)
+    assert len(vz) > 50 and vz.max() < -0.1, vz.max()
+    model = g1.load_model(copy=False)
+    data = mujoco.MjData(model)
+    ankles = [model.body(f"{s}_ankle_roll_link").id for s in ("left", "right")]
+    z = clip.root_pos_w[:, 2]
+    for f in np.flatnonzero((z > 0.35) & (np.arange(len(z)) < int(np.argmax(z < 0.35)))):
+        data.qpos[:] = clip.qpos()[f]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        ahead = data.subtree_com[1, 0] - data.xpos[ankles, 0].mean()
+        assert ahead > 0.02, (f, ahead)
+    # Down to 0.25 m the hips stay off their flexion limit (-2.53 rad; a via key that let
+    # the pelvis sink fast while still leaning forward reached it).
+    hips = [model.joint(f"{s}_hip_pitch_joint").qposadr[0] - 7 for s in ("left", "right")]
+    descent = clip.joint_pos[: int(np.argmax(z < DESCENT_Z[0])), hips]
+    assert descent.min() > model.jnt_range[hips[0] + 1, 0] + 0.1, descent.min()
+
+
+def test_the_held_squat_fails_the_in_motion_check(library):
+    """The check can fail: the shipped lie_down holds the squat (LIE_DOWN_HOLDS_SQUAT)."""
+    assert _lie_down_descent_vz(library["lie_down"]).max() > -0.02
