@@ -372,16 +372,17 @@ class TrialTask:
     """Skill graph the scheduler plans over (``switch eval --graph.*``)."""
 
 
+DEFAULT_GRAPH = GraphCfg()
+"""The skill graph trials plan over unless ``--graph.*`` says otherwise (frozen, shared)."""
 _RUNTIMES: dict[tuple, object] = {}
 """Per-process cache: (checkpoint, motions, mode, graph config) -> Runtime."""
 
 
-def runtime_cfg(mode: str, graph: GraphCfg | None = None):
+def runtime_cfg(mode: str, graph: GraphCfg = DEFAULT_GRAPH):
     """RuntimeCfg of a recovery mode (the scheduler's defaults, or recovery disabled)."""
     from switch_app.eval.runtime import RuntimeCfg
     from switch_app.scheduler import SchedulerCfg
 
-    graph = GraphCfg() if graph is None else graph
     if mode == "scheduler":
         return RuntimeCfg(graph=graph)
     if mode == "none":
@@ -389,9 +390,8 @@ def runtime_cfg(mode: str, graph: GraphCfg | None = None):
     raise ValueError(f"unknown recovery mode {mode!r}; use scheduler or none")
 
 
-def get_runtime(spec: PolicySpec, mode: str, graph: GraphCfg | None = None):
+def get_runtime(spec: PolicySpec, mode: str, graph: GraphCfg = DEFAULT_GRAPH):
     """Return this process's Runtime for (spec, mode, graph), building it on first use."""
-    graph = GraphCfg() if graph is None else graph
     key = (spec.checkpoint, spec.motions, mode, graph)
     if key not in _RUNTIMES:
         from switch_app.eval.runtime import Runtime

@@ -452,7 +452,7 @@ LIE_DOWN_HOLDS_SQUAT = True
 """Whether the built-in lie_down stops in the squat on its way down (see ``lie_down``).
 
 The shipped policy (v29) was trained on the held squat; flipping this changes the library
-(its hash, the graph's edges) and needs a fine-tune (session 12: v33, see TRAINING.md)."""
+(its hash, the graph's edges) and needs a fine-tune (session 12: v34, see TRAINING.md)."""
 
 
 def lie_down(hold_squat: bool = LIE_DOWN_HOLDS_SQUAT) -> MotionClip:

@@ -144,8 +144,8 @@ def _first_hop_height_gap(rt, skill: str, frame: int, target: str) -> float:
 
 def test_eval_graph_options_reach_the_scheduler(runtime):
     """--graph.* sets the graph the trials' scheduler plans over: without the height cost the
-    plan from the end of kungfu's horse stance to get_up hops 0.57 m -> 0.76 m (onto
-    standing); with the default it waits for kungfu to rise (tests/graph pins both)."""
+    plan from kungfu's horse stance to get_up hops across more than 15 cm of root height;
+    with the default it bridges at most 5 cm (tests/graph pins both)."""
     cfg = parse(["eval", "--graph.hop-height-weight", "0", *TINY_ARGS])
     assert cfg.graph.hop_height_weight == 0.0
     plan = TrialPlan("easy", 0, "kungfu", 210, ("get_up",))

@@ -310,9 +310,9 @@ def test_the_via_squat_lie_down_passes_the_squat_in_motion_leaning_forward():
     model = g1.load_model(copy=False)
     data = mujoco.MjData(model)
     ankles = [model.body(f"{s}_ankle_roll_link").id for s in ("left", "right")]
-    z = clip.root_pos_w[:, 2]
+    z, qpos = clip.root_pos_w[:, 2], clip.qpos()
     for f in np.flatnonzero((z > 0.35) & (np.arange(len(z)) < int(np.argmax(z < 0.35)))):
-        data.qpos[:] = clip.qpos()[f]
+        data.qpos[:] = qpos[f]
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         ahead = data.subtree_com[1, 0] - data.xpos[ankles, 0].mean()
