@@ -687,5 +687,11 @@ def build_builtin_library() -> MotionLibrary:
 
 @functools.cache
 def builtin_library() -> MotionLibrary:
-    """Return the built-in library, built once per process (in memory only)."""
-    return build_builtin_library()
+    """Return the built-in library, built once per process (in memory only) and shared.
+
+    Its arrays are read-only, so no caller can change the frames every other one reads.
+    """
+    library = build_builtin_library()
+    for clip in library.clips:
+        clip.lock()
+    return library

@@ -105,6 +105,12 @@ class MotionClip:
             h.update(a.tobytes())
         return h.hexdigest()
 
+    def lock(self) -> MotionClip:
+        """Make every array of the clip read-only (for a clip many readers share); return it."""
+        for f in _ARRAY_FIELDS:
+            getattr(self, f).flags.writeable = False
+        return self
+
     def slice(self, start: int, stop: int, name: str | None = None) -> MotionClip:
         """Return frames [start, stop) as a new clip."""
         kw = {f: getattr(self, f)[start:stop] for f in _ARRAY_FIELDS}

@@ -173,12 +173,15 @@ def load_skill(manifest: Manifest, index: int) -> MotionClip:
 
 
 def _load_builtin() -> MotionLibrary:
-    """Build the built-in skill library (imported lazily: it lives in its own module)."""
+    """Return the built-in skill library, built once per process (its IK takes ~20 s).
+
+    Imported lazily: it lives in its own module.
+    """
     try:
-        from switch_app.motion.builtin import build_builtin_library
+        from switch_app.motion.builtin import builtin_library
     except ImportError as e:
         raise MotionError(f"library 'builtin': not available ({e})") from e
-    return build_builtin_library()
+    return builtin_library()
 
 
 def manifest_path(path: Path) -> Path:

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from switch_app.motion import ik, quality
-from switch_app.motion.builtin import SKILL_NAMES, build_builtin_library
+from switch_app.motion.builtin import SKILL_NAMES, build_builtin_library, builtin_library
+from switch_app.motion.manifest import load_library
 from switch_app.robot import g1
 
 FPS = 50.0
@@ -26,7 +27,7 @@ STANDING = ("stand", "walk", "kick", "kungfu", "dance")
 
 @pytest.fixture(scope="module")
 def library():
-    return build_builtin_library()
+    return builtin_library()  # the process's shared build (read-only)
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +148,7 @@ def test_sitting_with_the_back_up_is_statically_supported(library, name):
 
 def test_seated_support_margin_sees_the_sit_pose():
     """The sitting pose itself (feet planted, seat down) is supported; lying is not counted."""
-    lie = build_builtin_library()["lie_down"].qpos()
+    lie = builtin_library()["lie_down"].qpos()
     margins = quality.seated_support_margins(lie, g1.load_model(copy=False))
     assert np.isnan(margins[-1])  # lying: the back is on the floor
     assert np.nanmax(margins) > 0.05  # sitting, knees up, feet flat: well inside
@@ -199,6 +200,12 @@ def test_lie_down_and_get_up_connect_standing_to_lying(library, geometry):
 
 def test_build_is_deterministic(library):
     assert build_builtin_library().content_hash() == library.content_hash()
+
+
+def test_the_shared_library_is_read_only(library):
+    assert load_library("builtin") is library
+    with pytest.raises(ValueError, match="read-only"):
+        library["walk"].joint_pos[0, 0] = 1.0
 
 
 # -- the metrics behind the tests ---------------------------------------------------------

@@ -100,7 +100,7 @@ def test_not_a_library(tmp_path):
 
 def test_builtin_is_imported_lazily(monkeypatch, synthetic_clip):
     fake = types.ModuleType("switch_app.motion.builtin")
-    fake.build_builtin_library = lambda: MotionLibrary("builtin", (synthetic_clip,))
+    fake.builtin_library = lambda: MotionLibrary("builtin", (synthetic_clip,))
     monkeypatch.setitem(sys.modules, "switch_app.motion.builtin", fake)
     assert manifest.load_library("builtin").skill_names == ("synthetic",)
 
