@@ -208,8 +208,10 @@ def test_browser_renders_robot_and_clicks_reach_runtime(live):
             second.get_by_role("button", name="walk").wait_for(timeout=60_000)
             n_req = len(live.events("switch_requested"))
             _click(second, "walk")
+            wait_for(lambda: len(live.events("switch_requested")) > n_req, 60, "the second tab")
+            page.bring_to_front()  # a background tab's timers are throttled: its press can lag
             _click(page, "dance")
-            wait_for(lambda: len(live.events("switch_requested")) >= n_req + 2, 30, "both tabs")
+            wait_for(lambda: len(live.events("switch_requested")) >= n_req + 2, 60, "both tabs")
             got = [e["skill"] for e in live.events("switch_requested")[n_req:]]
             assert sorted(got[:2]) == ["dance", "walk"]
             assert live.session.snapshot()["scheduler"]["commanded_skill"] == got[1]
