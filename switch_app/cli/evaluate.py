@@ -31,6 +31,8 @@ from switch_app.eval.levels import (
     make_plans,
     make_push_recovery_plans,
     parse_levels,
+    select_trials,
+    trial_id,
 )
 from switch_app.eval.report import (
     markdown_table,
@@ -73,6 +75,10 @@ class EvalConfig:
     """Seed of the trial plans (start states, targets, pushes)."""
     skills: str | None = None
     """Comma-separated skills to start on and command (None: every library skill)."""
+    only: str | None = None
+    """Comma-separated trials to run, as level:index (``medium:3,hard:41``; None: all): re-run
+    the failed trials a run lists, same seed, same plans. Each result's ``paths`` in
+    report.json (or ``--json``) gives every planned entry, hop and e-stop."""
     scenario: Literal["levels", "push-recovery"] = "levels"
     """``levels``: Table I; ``push-recovery``: Fig. 5, with and without scheduler recovery."""
     recovery_modes: tuple[Literal["scheduler", "none"], ...] = ("scheduler", "none")
@@ -124,12 +130,14 @@ def make_eval_plans(cfg: EvalConfig, skill_len: dict[str, int]) -> list[TrialPla
     if cfg.scenario == "push-recovery":
         if cfg.recovery.skill not in skill_len:
             raise SystemExit(f"switch eval: error: no skill {cfg.recovery.skill!r} in the motions")
-        return make_push_recovery_plans(cfg.trials, cfg.seed, cfg.recovery)
+        plans = make_push_recovery_plans(cfg.trials, cfg.seed, cfg.recovery)
+        return plans if cfg.only is None else select_trials(plans, cfg.only)
     levels = parse_levels(cfg.levels)
     push = PushCfg(cfg.push_force, cfg.push_duration, cfg.push_interval)
     t = cfg.trial
     horizon = t.settle_s + max(LEVELS[lv] for lv in levels) * (t.max_timeout_s + t.hold_s)
-    return make_plans(levels, cfg.trials, cfg.seed, skill_len, push, horizon)
+    plans = make_plans(levels, cfg.trials, cfg.seed, skill_len, push, horizon)
+    return plans if cfg.only is None else select_trials(plans, cfg.only)
 
 
 def skill_lengths(cfg: EvalConfig) -> dict[str, int]:
@@ -210,7 +218,20 @@ def run_eval(cfg: EvalConfig) -> dict:
         print(json.dumps({**report, "trials": trials}, indent=1))
     else:
         print(recovery_table(rows) if cfg.scenario == "push-recovery" else markdown_table(rows))
+        print(failed_line(results))
     return report
+
+
+def failed_line(results) -> str:
+    """Return which trials failed, per policy and mode, as ``--only`` ids."""
+    failed: dict[str, list[str]] = {}
+    for r in results:
+        who = r.policy if r.mode == "scheduler" else f"{r.policy} ({r.mode})"
+        failed.setdefault(who, [])
+        if not r.success:
+            failed[who].append(trial_id(r.plan))
+    parts = [f"{who}: {','.join(ids) or 'none'}" for who, ids in failed.items()]
+    return "Failed trials (re-run with --only): " + ("; ".join(parts) or "none")
 
 
 def main() -> None:

@@ -136,6 +136,30 @@ def make_plans(
     ]
 
 
+def trial_id(plan: TrialPlan) -> str:
+    """Return a plan's ``level:index`` id (what ``switch eval --only`` takes)."""
+    return f"{plan.level}:{plan.index}"
+
+
+def select_trials(plans: Sequence[TrialPlan], only: str) -> list[TrialPlan]:
+    """Keep the plans named in ``only`` (``medium:3,hard:41``), in plan order.
+
+    The plans are drawn first, so a selected trial is the same trial, start and targets, as
+    in the full run of its seed (each plan has its own generator).
+    """
+    want = [s.strip() for s in only.split(",") if s.strip()]
+    have = {trial_id(p): p for p in plans}
+    bad = [w for w in want if w not in have]
+    if bad or not want:
+        first = next(iter(have), "easy:0")
+        raise ValueError(
+            f"--only: no trials {bad or only!r} among the plans drawn; expected level:index "
+            f"ids such as {first!r} within --levels and --trials"
+        )
+    keep = set(want)
+    return [p for p in plans if trial_id(p) in keep]
+
+
 @dataclass(frozen=True)
 class PushRecoveryCfg:
     """The paper's Fig. 5: a push that knocks the robot over during a kick."""

@@ -113,6 +113,9 @@ class TrialResult:
     """(t, kind, label): command, reached, push, estop, failed."""
     series: dict[str, list[float]] | None = None
     """Per-tick t, mpbpe, g_mpbpe (only for the first trials of a level)."""
+    paths: list[tuple[float, str, str]] = field(default_factory=list)
+    """(t, trigger, path) of every path the scheduler installed, and (t, ``estop``, reason)
+    of its e-stops: what to read when tracing a failed trial (``path_summary``)."""
 
     def to_dict(self) -> dict:
         """Return a JSON-able dict (the plan inlined)."""
@@ -133,6 +136,8 @@ class Recorder:
         """Damping frames do not count as imitation."""
         extra = ("t", "skill", "kappa", "damping", "mpbpe", "g_mpbpe")
         self.rows: dict[str, list] = {k: [] for k in (*self.FIELDS, *extra)}
+        self.paths: list[tuple[float, str, str]] = []
+        """Scheduler plans and e-stops, see ``TrialResult.paths``."""
 
     def add(self, runtime, snap: dict) -> None:
         """Append the state after ``runtime.tick()`` returned ``snap``."""
@@ -158,6 +163,11 @@ class Recorder:
         }
         for k, v in row.items():
             self.rows[k].append(np.array(v, copy=True) if isinstance(v, np.ndarray) else v)
+        for ev in snap["events"]:
+            if ev["type"] == "path_installed":
+                self.paths.append((float(snap["t"]), ev["trigger"], path_summary(ev)))
+            elif ev["type"] == "estop":
+                self.paths.append((float(snap["t"]), "estop", str(ev.get("reason", ""))))
 
     def trace(self) -> metrics.TrackingTrace:
         """Return the recorded trajectories as a TrackingTrace."""
@@ -166,6 +176,17 @@ class Recorder:
     def array(self, key: str) -> np.ndarray:
         """Return one recorded per-tick column."""
         return np.asarray(self.rows[key])
+
+
+def path_summary(event: dict) -> str:
+    """One line for a ``path_installed`` event: entry (distance, check), then each segment.
+
+    E.g. ``attach lie_down 41 (d 5.7) > lie_down 41-690``; a hop shows as the next segment.
+    """
+    e = event["entry"]
+    head = f"{event['entry_check']} {e['skill']} {e['frame']} (d {e['distance']:.1f})"
+    segs = [f"{k} {a}-{b}" if a != b else f"{k} {a}" for k, a, b in event["segments"]]
+    return " > ".join([head, *segs])
 
 
 # --- one trial ----------------------------------------------------------------------------------
@@ -337,6 +358,7 @@ def _result(runtime, rec, plan, cfg, who, marks, outcome) -> TrialResult:
         duration=float(t[-1]) if len(t) else 0.0,
         marks=sorted(marks),
         series=series,
+        paths=rec.paths,
         **ev,
     )
 

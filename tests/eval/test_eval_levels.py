@@ -12,6 +12,8 @@ from switch_app.eval.levels import (
     make_plans,
     make_push_recovery_plans,
     parse_levels,
+    select_trials,
+    trial_id,
 )
 
 SKILLS = {"stand": 201, "walk": 396, "kick": 289, "kungfu": 369}
@@ -65,3 +67,14 @@ def test_eval_parse_levels_rejects_unknown_names():
     assert parse_levels("easy, hard") == ("easy", "hard")
     with pytest.raises(ValueError, match="unknown levels"):
         parse_levels("easy,extreme")
+
+
+def test_eval_select_trials_keeps_the_named_plans_of_the_full_draw():
+    plans = make_plans(("easy", "hard"), 10, 7, SKILLS)
+    picked = select_trials(plans, "hard:4, easy:2")
+    assert [trial_id(p) for p in picked] == ["easy:2", "hard:4"]  # plan order, not text order
+    assert picked == [plans[2], plans[14]]
+    with pytest.raises(ValueError, match=r"--only: no trials \['hard:10'\].*level:index"):
+        select_trials(plans, "easy:1,hard:10")
+    with pytest.raises(ValueError, match="--only"):
+        select_trials(plans, " , ")

@@ -8,7 +8,13 @@ import json
 import numpy as np
 import pytest
 
-from switch_app.cli.evaluate import EvalConfig, make_tasks, resolve_policies, run_eval
+from switch_app.cli.evaluate import (
+    EvalConfig,
+    failed_line,
+    make_tasks,
+    resolve_policies,
+    run_eval,
+)
 from switch_app.cli.main import parse
 from switch_app.eval.levels import PushEvent, TrialPlan, make_plans
 from switch_app.eval.trials import (
@@ -17,6 +23,7 @@ from switch_app.eval.trials import (
     TrialTask,
     _deadline,
     get_runtime,
+    path_summary,
     run_task,
     run_tasks,
 )
@@ -157,3 +164,35 @@ def test_eval_graph_options_reach_the_scheduler(runtime):
     assert _first_hop_height_gap(runtime, "kungfu", 210, "get_up") <= 0.05 + 1e-6
     report = run_eval(dataclasses.replace(cfg, trials=1, levels="easy", json=True))
     assert report["meta"]["graph"]["hop_height_weight"] == 0.0
+
+
+def test_eval_only_reruns_the_named_trials_and_logs_their_paths(capsys):
+    cfg = parse(["eval", "--trials", "3", "--levels", "easy,medium", *TINY_ARGS])
+    full = run_eval(cfg)
+    printed = capsys.readouterr().out
+    assert printed.rstrip().splitlines()[-1] == failed_line_of(full["trials"])
+    again = run_eval(dataclasses.replace(cfg, only="medium:2"))
+    (trial,) = again["trials"]
+    assert trial == full["trials"][5]  # the same trial as in the full run
+    starts = [p for p in trial["paths"] if p[1] == "command"]
+    assert len(starts) == 2  # one planned path per command, each read as entry > segments
+    target = trial["plan"]["targets"][0]
+    assert any(f"> {target} " in s or s.endswith(f"> {target}") for _, _, s in trial["paths"])
+    with pytest.raises(SystemExit, match="--only"):
+        run_eval(dataclasses.replace(cfg, only="hard:0"))
+
+
+def failed_line_of(trials: list[dict]) -> str:
+    ids = [f"{t['plan']['level']}:{t['plan']['index']}" for t in trials if not t["success"]]
+    return f"Failed trials (re-run with --only): none (PD+prior): {','.join(ids) or 'none'}"
+
+
+def test_path_summary_reads_entry_then_segments():
+    event = {
+        "entry_check": "plan",
+        "entry": {"skill": "lie_down", "frame": 223, "distance": 7.94, "buffers": 0},
+        "segments": [("lie_down", 223, 225), ("get_up", 493, 735), ("walk", 0, 0)],
+    }
+    expected = "plan lie_down 223 (d 7.9) > lie_down 223-225 > get_up 493-735 > walk 0"
+    assert path_summary(event) == expected
+    assert failed_line([]) == "Failed trials (re-run with --only): none"
