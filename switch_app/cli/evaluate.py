@@ -171,7 +171,7 @@ def _progress(total: int):
         done[0] += 1
         ok = "ok" if r.success else "FAIL"
         print(
-            f"[{done[0]}/{total}] {r.policy} {r.mode} {r.plan.level} #{r.plan.index}: {ok}",
+            f"[{done[0]}/{total}] {r.policy} {r.mode} {trial_id(r.plan)}: {ok}",
             file=sys.stderr,
         )
 
