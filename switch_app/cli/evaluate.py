@@ -126,18 +126,21 @@ def resolve_policies(cfg: EvalConfig) -> list[PolicySpec]:
 
 
 def make_eval_plans(cfg: EvalConfig, skill_len: dict[str, int]) -> list[TrialPlan]:
-    """Draw the trial plans of the run (levels or push recovery)."""
+    """Draw the trial plans of the run (levels or push recovery), then keep ``--only``'s."""
+    plans = _draw_plans(cfg, skill_len)
+    return plans if cfg.only is None else select_trials(plans, cfg.only)
+
+
+def _draw_plans(cfg: EvalConfig, skill_len: dict[str, int]) -> list[TrialPlan]:
     if cfg.scenario == "push-recovery":
         if cfg.recovery.skill not in skill_len:
             raise SystemExit(f"switch eval: error: no skill {cfg.recovery.skill!r} in the motions")
-        plans = make_push_recovery_plans(cfg.trials, cfg.seed, cfg.recovery)
-        return plans if cfg.only is None else select_trials(plans, cfg.only)
+        return make_push_recovery_plans(cfg.trials, cfg.seed, cfg.recovery)
     levels = parse_levels(cfg.levels)
     push = PushCfg(cfg.push_force, cfg.push_duration, cfg.push_interval)
     t = cfg.trial
     horizon = t.settle_s + max(LEVELS[lv] for lv in levels) * (t.max_timeout_s + t.hold_s)
-    plans = make_plans(levels, cfg.trials, cfg.seed, skill_len, push, horizon)
-    return plans if cfg.only is None else select_trials(plans, cfg.only)
+    return make_plans(levels, cfg.trials, cfg.seed, skill_len, push, horizon)
 
 
 def skill_lengths(cfg: EvalConfig) -> dict[str, int]:
