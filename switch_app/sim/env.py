@@ -46,6 +46,16 @@ class TerminationCfg:
     """Mean keypoint position error (heading frame) that ends an episode, m."""
     root_height_threshold: float = 0.3
     """|root z - reference root z| that ends an episode (a fall), m."""
+    sink_threshold: float | None = None
+    """Root this far *below* a still, raised reference ends an episode, m; None: off. The
+    symmetric ``root_height_threshold`` (0.3) let v29 sit on the floor (root 0.20 m) through
+    lie_down's held 0.40 m squat, and a global 0.15 (v36) cut get_up's rises short; this one
+    only counts where the reference holds its height (``sink_max_ref_speed``) above
+    ``sink_min_ref_height``, so a lagging rise or a lying reference never trips it."""
+    sink_min_ref_height: float = 0.3
+    """Reference root height above which ``sink_threshold`` counts, m."""
+    sink_max_ref_speed: float = 0.2
+    """|Reference CoM vertical speed| under which ``sink_threshold`` counts, m/s."""
     anchor_tilt_threshold: float | None = None
     """|g_robot - g_ref| of the anchor body (gravity in its frame, unit vectors) that ends an
     episode; 0.8 is about 47 deg of tilt (BeyondMimic's ``bad_anchor_ori``). None: off.
@@ -410,7 +420,13 @@ class TrackingEnv:
             "root_height": height > self.cfg.termination.root_height_threshold,
             "nan": bad_state,
         }
-        tilt = self.cfg.termination.anchor_tilt_threshold
+        term = self.cfg.termination
+        if term.sink_threshold is not None:
+            still = np.abs(ref.com_lin_vel_w[:, 2]) < term.sink_max_ref_speed
+            raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
+            sunk = ref.root_pos_w[:, 2] - robot.root_pos_w[:, 2] > term.sink_threshold
+            reasons["root_sink"] = ~settling & still & raised & sunk
+        tilt = term.anchor_tilt_threshold
         if tilt is not None:
             self._since_buffer = np.where(ref.kappa > 0, 0, self._since_buffer + 1)
             settled = self._since_buffer >= self.cfg.termination.tilt_grace_steps

@@ -137,3 +137,28 @@ def test_perturbed_lying_starts_get_time_to_settle_before_they_can_fail():
     assert (start_err > env.termination_threshold).any()  # would have failed at once
     assert not failed_early.any()
     assert np.median(after) < np.median(start_err)  # PD pulls the limbs back meanwhile
+
+
+def test_root_sink_ends_only_a_robot_below_a_still_raised_reference():
+    """sink_threshold: off by default; counts below a still reference above 0.3 m only."""
+    env = make_synthetic_env(4)
+    try:
+        robot, ref = env.robot_state(), env.source.current()
+        assert "root_sink" not in env._failures(robot, ref)[1]  # off by default
+        term = dataclasses.replace(env.cfg.termination, sink_threshold=0.12)
+        env.cfg = dataclasses.replace(env.cfg, termination=term)
+        z = robot.root_pos_w[:, 2]
+        ref_z = z + np.array([0.2, 0.2, 0.2, 0.05])  # envs 0-2 sit 0.2 m low, env 3 0.05 m
+        ref_z[2] = 0.25  # env 2's reference is near the floor (lying down, getting up)
+        qpos = robot.qpos.copy()
+        qpos[2, 2] = 0.05  # and its robot lower still
+        robot = dataclasses.replace(robot, qpos=qpos)
+        root = ref.root_pos_w.copy()
+        root[:, 2] = ref_z
+        com_vel = np.zeros_like(ref.com_lin_vel_w)
+        com_vel[1, 2] = 0.5  # env 1's reference rises fast: a lagging rise is not a sink
+        sunk = dataclasses.replace(ref, root_pos_w=root, com_lin_vel_w=com_vel)
+        _, reasons = env._failures(robot, sunk)
+    finally:
+        env.close()
+    assert reasons["root_sink"].tolist() == [True, False, False, False]
