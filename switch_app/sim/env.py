@@ -51,7 +51,10 @@ class TerminationCfg:
     symmetric ``root_height_threshold`` (0.3) let v29 sit on the floor (root 0.20 m) through
     lie_down's held 0.40 m squat, and a global 0.15 (v36) cut get_up's rises short; this one
     only counts where the reference holds its height (``sink_max_ref_speed``) above
-    ``sink_min_ref_height``, so a lagging rise or a lying reference never trips it."""
+    ``sink_min_ref_height``, so a lagging rise or a lying reference never trips it. Like the
+    anchor tilt it waits out buffers and ``tilt_grace_steps`` after them: a buffer shows its
+    target frame at once (get_up's end -> stand raises the reference 0.15 m in one step), and
+    without the wait 80 % of episodes ended by it, in transitions (v37, v38)."""
     sink_min_ref_height: float = 0.3
     """Reference root height above which ``sink_threshold`` counts, m."""
     sink_max_ref_speed: float = 0.2
@@ -63,8 +66,8 @@ class TerminationCfg:
     0.27 m, root height 6 cm) is not stopped until the reference rises 8 s later, too late
     for the termination penalty to reach the sit-up or for the sampler to blame it."""
     tilt_grace_steps: int = 25
-    """Steps after a buffer segment (reference ``kappa`` > 0) before the anchor tilt counts
-    again (25 = 0.5 s, the scheduler's ``settle_steps``). A cross-skill hop may turn the
+    """Steps after a buffer segment (reference ``kappa`` > 0) before the anchor tilt (and the
+    root sink) counts again (25 = 0.5 s, the scheduler's ``settle_steps``). A cross-skill hop may turn the
     reference torso at once (get_up's leaning rise -> kungfu's upright horse stance: 2
     buffers), and without the grace that edge failed on its first step every time."""
 
@@ -421,17 +424,16 @@ class TrackingEnv:
             "nan": bad_state,
         }
         term = self.cfg.termination
+        self._since_buffer = np.where(ref.kappa > 0, 0, self._since_buffer + 1)
+        settled = (self._since_buffer >= term.tilt_grace_steps) & ~settling
         if term.sink_threshold is not None:
             still = np.abs(ref.com_lin_vel_w[:, 2]) < term.sink_max_ref_speed
             raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
             sunk = ref.root_pos_w[:, 2] - robot.root_pos_w[:, 2] > term.sink_threshold
-            reasons["root_sink"] = ~settling & still & raised & sunk
-        tilt = term.anchor_tilt_threshold
-        if tilt is not None:
-            self._since_buffer = np.where(ref.kappa > 0, 0, self._since_buffer + 1)
-            settled = self._since_buffer >= self.cfg.termination.tilt_grace_steps
-            settled &= ~settling
-            reasons["anchor_tilt"] = settled & (self.anchor_tilt(robot, ref) > tilt)
+            reasons["root_sink"] = settled & still & raised & sunk
+        if term.anchor_tilt_threshold is not None:
+            tilted = self.anchor_tilt(robot, ref) > term.anchor_tilt_threshold
+            reasons["anchor_tilt"] = settled & tilted
         if bad_state.any():
             self.state[bad_state] = 0.0  # replaced by the reset that follows
         failed = np.logical_or.reduce(list(reasons.values()))

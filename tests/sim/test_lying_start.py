@@ -159,6 +159,10 @@ def test_root_sink_ends_only_a_robot_below_a_still_raised_reference():
         com_vel[1, 2] = 0.5  # env 1's reference rises fast: a lagging rise is not a sink
         sunk = dataclasses.replace(ref, root_pos_w=root, com_lin_vel_w=com_vel)
         _, reasons = env._failures(robot, sunk)
+        in_buffer = dataclasses.replace(sunk, kappa=np.array([2, 0, 0, 0]))
+        waits = [env._failures(robot, in_buffer)[1]["root_sink"][0]]  # buffer: its target shows
+        waits += [env._failures(robot, sunk)[1]["root_sink"][0] for _ in range(26)]
     finally:
         env.close()
     assert reasons["root_sink"].tolist() == [True, False, False, False]
+    assert waits == [False] * 25 + [True, True]  # tilt_grace_steps (25) after the buffer
