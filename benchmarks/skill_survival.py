@@ -4,8 +4,10 @@ For every skill, K envs start at frames spread evenly over the clip and play it 
 the deterministic policy (no scheduler, no switching; failure: mean keypoint error 0.5 m, root
 height 0.3 m off, or the torso tilted 60 deg from the reference's, as in training). It
 prints, per skill: the share of starts that reach the clip's end, the mean time survived, and
-the mean root-relative body position error while alive, and where in the clip (quartiles) and
-why the failed starts fell. Use it to find the skill that needs a
+the mean root-relative body position error and joint error while alive, how far the root
+runs under the reference's where that stands or squats (median and 90th percentile over the
+alive frames whose reference root is above 0.3 m), and where in the clip (quartiles) and why
+the failed starts fell. Use it to find the skill that needs a
 simpler motion or more training before reading Table I numbers.
 
     python benchmarks/skill_survival.py --policy policies/default/checkpoint.pt
@@ -52,7 +54,8 @@ def survival(
     anchor_tilt: float | None = 1.0,
     fallen_states: Path | None = None,
 ) -> dict:
-    """Return {skill: {completed, survived_s, to_play_s, mpbpe, fail_clip_s, fail_reasons}}.
+    """Return {skill: {completed, survived_s, to_play_s, mpbpe, mpjpe, root_low_m, fail_clip_s,
+    fail_reasons}}; ``root_low_m`` is (median, p90) of reference minus robot root height.
 
     K starts per skill; ``fail_clip_s`` is where in the clip each failed start fell.
 
@@ -96,12 +99,18 @@ def survival(
         alive = np.ones(starts, bool)
         steps = np.zeros(starts, int)
         errs = np.zeros(starts)
+        joint_errs = np.zeros(starts)
+        low: list[np.ndarray] = []
         fell = np.zeros(starts, bool)
         reasons: dict[str, int] = {}
         while alive.any():
             act = policy.act(obs) if policy is not None else np.zeros((starts, 29))
+            ref_z = env.source.current().root_pos_w[:, 2].copy()  # this step's target
             obs, _, done, ex = env.step(act)
+            raised = alive & (ref_z > 0.3)
+            low.append((ref_z - env.robot_state().root_pos_w[:, 2])[raised])
             errs += ex["errors"]["mpbpe"] * alive
+            joint_errs += ex["errors"]["mpjpe"] * alive
             steps += alive
             now = alive & done & ~ex["time_outs"]
             for name, hit in ex["reasons"].items():
@@ -113,12 +122,18 @@ def survival(
             "survived_s": float(steps.mean() * cfg.dt),
             "to_play_s": float((n - 1 - begin).mean() * cfg.dt),
             "mpbpe": float((errs / np.maximum(steps, 1)).mean()),
+            "mpjpe": float((joint_errs / np.maximum(steps, 1)).mean()),
+            "root_low_m": _median_p90(np.concatenate(low)),
             # Where in the clip the failed starts fell (s from the clip's start), and why.
             "fail_clip_s": sorted(((begin + steps)[fell] * cfg.dt).round(2).tolist()),
             "fail_reasons": {k: v for k, v in reasons.items() if v},
         }
         env.close()
     return out
+
+
+def _median_p90(x: np.ndarray) -> list[float] | None:
+    return np.percentile(x, [50, 90]).round(3).tolist() if len(x) else None
 
 
 def main() -> None:
@@ -171,15 +186,20 @@ def main() -> None:
     if a.json:
         print(json.dumps(res, indent=2))
         return
-    head = f"{'skill':<10} {'completed':>9} {'survived s':>10} {'to play s':>9} {'mpbpe m':>8}"
+    head = (
+        f"{'skill':<10} {'completed':>9} {'survived s':>10} {'to play s':>9} {'mpbpe m':>8}"
+        f" {'mpjpe rad':>9} {'root low m':>11}"
+    )
     print(f"{head}  falls at clip s (quartiles), by reason")
     for name, r in res.items():
         at = np.percentile(r["fail_clip_s"], [25, 50, 75]) if r["fail_clip_s"] else []
         where = "/".join(f"{t:.1f}" for t in at) or "-"
         why = ", ".join(f"{k} {v}" for k, v in r["fail_reasons"].items())
+        low = "/".join(f"{x:.3f}" for x in r["root_low_m"]) if r["root_low_m"] else "-"
         print(
             f"{name:<10} {100 * r['completed']:>8.0f}% {r['survived_s']:>10.2f}"
-            f" {r['to_play_s']:>9.2f} {r['mpbpe']:>8.3f}  {where} {why}"
+            f" {r['to_play_s']:>9.2f} {r['mpbpe']:>8.3f} {r['mpjpe']:>9.3f} {low:>11}"
+            f"  {where} {why}"
         )
 
 

@@ -57,8 +57,11 @@ class TerminationCfg:
     without the wait 80 % of episodes ended by it, in transitions (v37, v38)."""
     sink_min_ref_height: float = 0.3
     """Reference root height above which ``sink_threshold`` counts, m."""
-    sink_max_ref_speed: float = 0.2
-    """|Reference CoM vertical speed| under which ``sink_threshold`` counts, m/s."""
+    sink_max_ref_speed: float = 0.05
+    """|Reference CoM vertical speed| under which ``sink_threshold`` counts, m/s. lie_down's
+    held squat moves at most 0.04 m/s; get_up's rise from its seat into its squat moves at
+    0.06-0.08 m/s, and v29 makes that rise about 1 s late (0.2 m under the reference), which
+    0.2 would count as a sink (16 of 24 get_up starts ended there)."""
     anchor_tilt_threshold: float | None = None
     """|g_robot - g_ref| of the anchor body (gravity in its frame, unit vectors) that ends an
     episode; 0.8 is about 47 deg of tilt (BeyondMimic's ``bad_anchor_ori``). None: off.
@@ -67,9 +70,9 @@ class TerminationCfg:
     for the termination penalty to reach the sit-up or for the sampler to blame it."""
     tilt_grace_steps: int = 25
     """Steps after a buffer segment (reference ``kappa`` > 0) before the anchor tilt (and the
-    root sink) counts again (25 = 0.5 s, the scheduler's ``settle_steps``). A cross-skill hop may turn the
-    reference torso at once (get_up's leaning rise -> kungfu's upright horse stance: 2
-    buffers), and without the grace that edge failed on its first step every time."""
+    root sink) counts again (25 = 0.5 s, the scheduler's ``settle_steps``). A cross-skill hop
+    may turn the reference torso at once (get_up's leaning rise -> kungfu's upright horse
+    stance: 2 buffers), and without the grace that edge failed on its first step every time."""
 
 
 @dataclass(frozen=True)
