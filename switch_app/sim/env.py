@@ -54,7 +54,8 @@ class TerminationCfg:
     ``sink_min_ref_height``, so a lagging rise or a lying reference never trips it. Like the
     anchor tilt it waits out buffers and ``tilt_grace_steps`` after them: a buffer shows its
     target frame at once (get_up's end -> stand raises the reference 0.15 m in one step), and
-    without the wait 80 % of episodes ended by it, in transitions (v37, v38)."""
+    without the wait transitions into stand from a low pose ended at once (stand 30-60 falls
+    per minute in session 14's first two runs)."""
     sink_min_ref_height: float = 0.3
     """Reference root height above which ``sink_threshold`` counts, m."""
     sink_max_ref_speed: float = 0.05
