@@ -107,7 +107,7 @@ def survival(
             act = policy.act(obs) if policy is not None else np.zeros((starts, 29))
             ref_z = env.source.current().root_pos_w[:, 2].copy()  # this step's target
             obs, _, done, ex = env.step(act)
-            raised = alive & (ref_z > 0.3)
+            raised = alive & (ref_z > cfg.termination.sink_min_ref_height)
             low.append((ref_z - env.robot_state().root_pos_w[:, 2])[raised])
             errs += ex["errors"]["mpbpe"] * alive
             joint_errs += ex["errors"]["mpjpe"] * alive

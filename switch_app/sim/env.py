@@ -417,24 +417,23 @@ class TrackingEnv:
         return obs, reward, done, extras
 
     def _failures(self, robot: RobotState, ref: ReferenceFrame) -> tuple[np.ndarray, dict]:
+        term = self.cfg.termination
         err = self.tracking_errors(robot, ref)["mpbpe"]
-        height = np.abs(robot.root_pos_w[:, 2] - ref.root_pos_w[:, 2])
+        below = ref.root_pos_w[:, 2] - robot.root_pos_w[:, 2]  # > 0: the robot is lower
         bad_state = ~np.all(np.isfinite(self.state), axis=1)
         settling = self._settle_left > 0
         self._settle_left = np.maximum(self._settle_left - 1, 0)
         reasons = {
             "body_pos": ~settling & (err > self.termination_threshold),
-            "root_height": height > self.cfg.termination.root_height_threshold,
+            "root_height": np.abs(below) > term.root_height_threshold,
             "nan": bad_state,
         }
-        term = self.cfg.termination
         self._since_buffer = np.where(ref.kappa > 0, 0, self._since_buffer + 1)
         settled = (self._since_buffer >= term.tilt_grace_steps) & ~settling
         if term.sink_threshold is not None:
             still = np.abs(ref.com_lin_vel_w[:, 2]) < term.sink_max_ref_speed
             raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
-            sunk = ref.root_pos_w[:, 2] - robot.root_pos_w[:, 2] > term.sink_threshold
-            reasons["root_sink"] = settled & still & raised & sunk
+            reasons["root_sink"] = settled & still & raised & (below > term.sink_threshold)
         if term.anchor_tilt_threshold is not None:
             tilted = self.anchor_tilt(robot, ref) > term.anchor_tilt_threshold
             reasons["anchor_tilt"] = settled & tilted
