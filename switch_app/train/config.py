@@ -146,6 +146,12 @@ class TrainConfig:
     start of sessions 7-9 lost skills the shipped policy had (the get-up from real falls
     within 0.4 M steps at any step size, switching in the levels) while PPO worked on the
     sampler's hard segments. Needs ``--init-from``; logged as ``loss/anchor_distance``."""
+    warm_std: float | None = None
+    """Action std the actor starts from after ``--init-from`` (None: the source's). The
+    warm starts of session 14 began at the shipped policy's 0.13 (0.045 rad at the knee),
+    while v29's knee action in lie_down's squat sits 0.6-1.0 above the reference's (it pushes
+    into the sit); a larger std explores further. Set before the anchor is taken, so
+    ``anchor_decay`` holds the std near this value as it holds the weights."""
     total_steps: int = 20_000_000
     """Budget in env steps (all envs together); training progress = steps done / this."""
     seed: int = 0
@@ -162,6 +168,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if not 0.0 <= self.anchor_decay <= 1.0:
             raise ValueError(f"train.anchor_decay must lie in [0, 1], got {self.anchor_decay}")
+        if self.warm_std is not None and not self.warm_std > 0:
+            raise ValueError(f"train.warm_std must be > 0, got {self.warm_std}")
 
 
 def make_switch_cfg() -> TrainConfig:

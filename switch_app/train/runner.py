@@ -442,15 +442,18 @@ class Runner:
     def init_from(self, path: Path) -> None:
         """Start this run from another run's weights (``--init-from``): a warm start.
 
-        Takes the actor (with its observation normaliser and action std) and, from a training
-        checkpoint, the critic and (under the adaptive schedule) the learning rate it ended at;
-        the optimiser's moments, counters, sampler and curricula start afresh.
+        Takes the actor (with its observation normaliser and action std, unless ``warm_std``
+        sets it) and, from a training checkpoint, the critic and (under the adaptive schedule)
+        the learning rate it ended at; the optimiser's moments, counters, sampler and curricula
+        start afresh.
         The motions may differ (an edited library); the robot and interfaces must match.
         The source is recorded in the metadata as ``init_from``.
         """
         ckpt = ckpt_io.load_checkpoint(path)
         ckpt_io.check_compatible(ckpt, Path(path), self.metadata, WARM_START_FIELDS)
         self.alg.get_policy().load_state_dict(ckpt["actor"])
+        if self.cfg.warm_std is not None:
+            self._set_action_std(self.cfg.warm_std)
         if self.cfg.anchor_decay > 0:
             actor = self.alg.get_policy()
             self.anchor = {k: p.detach().clone() for k, p in actor.named_parameters()}
@@ -468,6 +471,15 @@ class Runner:
             "library_hash": meta.get("library_hash", ""),
             "init_from": meta.get("init_from"),  # a chain of warm starts stays traceable
         }
+
+    def _set_action_std(self, std: float) -> None:
+        """Set every action dimension's std of the actor's Gaussian to ``std``."""
+        dist = self.alg.get_policy().distribution
+        with torch.no_grad():
+            if dist.std_type == "scalar":
+                dist.std_param.fill_(std)
+            else:
+                dist.log_std_param.fill_(math.log(std))
 
     def close(self) -> None:
         """Release the env."""

@@ -354,3 +354,28 @@ def test_a_run_from_before_edge_hashes_is_refused_with_the_way_on():
     with pytest.raises(CheckpointError) as e:
         check_compatible(new, Path("run.pt"), {"graph_hash": "edges-1b"}, ("graph_hash",))
     assert "--init-from" not in str(e.value)
+
+
+def test_a_warm_std_replaces_the_sources_action_std_and_is_what_the_anchor_holds(
+    library, trained, tmp_path
+):
+    """--train.warm-std: the mean network is the source's, every std is the given one, and
+    the anchor keeps that std (not the source's) to pull back to."""
+    _, _, src = trained
+    source = load_checkpoint(src / TRAIN_STATE)
+    cfg = replace(tiny_cfg(iterations=1), anchor_decay=0.1, warm_std=0.4)
+    runner = Runner(cfg, library, TINY_EDGES, tmp_path)
+    runner.init_from(src / TRAIN_STATE)
+    actor = runner.alg.get_policy()
+    std = actor.distribution.std_param
+    torch.testing.assert_close(std, torch.full_like(std, 0.4))
+    source_std = source["actor"]["distribution.std_param"]
+    assert not torch.allclose(source_std, torch.full_like(source_std, 0.4))
+    weights = [k for k in source["actor"] if k.startswith("mlp.")]
+    assert weights
+    for k in weights:
+        torch.testing.assert_close(actor.state_dict()[k], source["actor"][k])
+    torch.testing.assert_close(runner.anchor["distribution.std_param"], std)
+    runner.close()
+    with pytest.raises(ValueError, match="warm_std must be > 0"):
+        replace(tiny_cfg(iterations=1), warm_std=0.0)
