@@ -71,6 +71,18 @@ class SchedulerCfg:
     """Least time between two automatic replans (approaching end, drift), s."""
     drift_replan: bool = True
     """Replan when sim rises above A (the paper's 'sim crosses A' trigger)."""
+    drift_lag_s: float = 0.0
+    """A drift is not replanned while a frame tracked in the last this many seconds (same
+    clip) is nearer the robot than the tracked frame, and below B: a lag, not a drift, so
+    the reference goes on leading the robot, as in training, where it never waits. 0: off
+    (every crossing of A replans, the paper's rule). A robot lagging a slow motion is nearer
+    the frames it has not left than the one tracked, so each drift replan pulls the reference
+    back to it: started on get_up's seat (frames 500 and 530), v29 and v42 (session 15) sat
+    there for 4 s while drift replans attached them to get_up 513, 506, 553, 509 or
+    lie_down's seat every second; with 2 s here both rose to standing, about 1 s behind.
+    Off by default because it helps one policy and costs the other on session 15's 44
+    lie_down trials: v42 25 -> 37 of 44, v29 41 -> 37 (the reference led a robot that sat
+    early in lie_down's squat into e-stops)."""
     diverge_ticks: int = 3
     """Consecutive checks with sim >= B before the e-stop (3 = 0.06 s at 50 Hz): a single
     impact spike in joint velocity does not stop the robot; a fall takes ~0.5 s."""
@@ -136,6 +148,8 @@ class SchedulerCfg:
             raise ValueError(f"need 0 <= A < B (got A={self.A}, B={self.B})")
         if not 0.0 < self.tau <= 1.0 or self.k < 1 or self.lambda_cost < 0:
             raise ValueError("need 0 < tau <= 1, k >= 1 and lambda_cost >= 0")
+        if self.drift_lag_s < 0:
+            raise ValueError(f"need drift_lag_s >= 0 (got {self.drift_lag_s})")
         if self.end_margin < 0 or self.diverge_ticks < 1 or self.track_check_every < 1:
             raise ValueError("need end_margin >= 0, diverge_ticks >= 1, track_check_every >= 1")
 

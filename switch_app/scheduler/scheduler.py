@@ -195,7 +195,7 @@ class OnlineScheduler:
         x = self._measure()
         if self._pending != "init" and self._diverging():
             return None
-        above = self._sim > cfg.A + p.allowance
+        above = self._sim > cfg.A + p.allowance and not self._lagging(x)
         crossed, self._above_a = above and not self._above_a, above
         drift = crossed and cfg.drift_replan and self._t >= self._next_auto
         trigger = self._pending or ("approaching_end" if near_end else "drift" if drift else None)
@@ -218,6 +218,19 @@ class OnlineScheduler:
         if self._diverge >= self.cfg.diverge_ticks:
             self._enter_estop("tracking_diverged")
         return True
+
+    def _lagging(self, x: np.ndarray) -> bool:
+        """Whether the robot lags its reference (see ``SchedulerCfg.drift_lag_s``)."""
+        p, g = self.player, self.graph
+        n = int(round(self.cfg.drift_lag_s * self.table.library.fps))
+        node = p.frame
+        if n <= 0 or node >= g.num_frames:  # off, or on a buffer
+            return False
+        first = max(int(g.skill_offsets[g.frame_skill[node]]), node - n)
+        if first >= node:
+            return False
+        d = feature_distance(g.features[first:node], x, self.weights)
+        return bool(d.min() < min(self._sim, self.cfg.B + p.allowance))
 
     def _measure(self) -> np.ndarray:
         """Return the robot's features and update sim against the current target.

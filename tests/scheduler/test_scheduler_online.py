@@ -262,3 +262,28 @@ def test_drift_on_the_commanded_skill_goes_on_with_it(planner):
     assert path["segments"][0][1] > 80 and path["target"].startswith("walk[")
     c.run(5)
     assert s.mode == "tracking"
+
+
+def test_a_robot_lagging_its_reference_is_led_on_not_waited_for():
+    """Sitting still on get_up's seat while the reference rises ahead: within drift_lag_s
+    no drift replan pulls the reference back to the seat (it plays on, as in training); with
+    the lag check off (the default), the first drift replan rewinds it behind the frame it
+    tracked."""
+    graph, _, _ = builtin_setup()
+    seat = frame_state("get_up", 505, still=True)
+    frames = {}
+    for lag in (2.0, 0.0):
+        s = make_scheduler(initial_skill="get_up", drift_lag_s=lag)
+        s.start_at("get_up", 540)
+        s.reset(np.zeros(1, np.int64))
+        c = Clock(s)
+        c.run(5)  # on the reference
+        start = s.snapshot()["current"]["frame"]
+        c.run(40, seat)  # 0.8 s sitting still
+        drift = [e for e in c.of("path_installed") if e["trigger"] == "drift"]
+        frames[lag] = (start, s.snapshot()["current"]["frame"], drift)
+        assert not c.of("estop")
+    start, now, drift = frames[2.0]
+    assert not drift and now == start + 40
+    start, now, drift = frames[0.0]
+    assert drift and now < start
