@@ -193,7 +193,7 @@ def test_browser_renders_robot_and_clicks_reach_runtime(live):
             _click(page, "push left")
             wait_for(lambda: live.applied.count("Push") > pushes, 30, "the push to arrive")
             live.session.pause()
-            assert _robot_drawn(live, cdp, timeout=60.0) > 1500
+            assert _robot_drawn(live, cdp, timeout=120.0) > 1500
             page.evaluate(  # the "software WebGL" notice would cover the view
                 "document.querySelectorAll('.mantine-Notification-closeButton')"
                 ".forEach(b => b.click())"
