@@ -36,16 +36,16 @@ def squat_hold(
     rt = Runtime.from_checkpoint(policy, lib, RuntimeCfg())
     names = list(rt.env.robot_cfg.joint_names)
     idx = [names.index(f"{j}_joint") for j in JOINTS]
+    ticks = int(round(seconds / rt.env.cfg.dt))
+    early = max(1, int(round(EARLY_S / rt.env.cfg.dt)))
     out = []
     for f in frames:
-        snap = rt.start_at(skill, f)
-        ticks = int(round(seconds / rt.env.cfg.dt))
-        early = max(1, int(round(EARLY_S / rt.env.cfg.dt)))
+        rt.start_at(skill, f)
         z, z_ref, acts = [], [], []
         for i in range(ticks):
-            if i < early:
-                acts.append(np.asarray(rt.policy.act(rt._obs))[0, idx])
             snap = rt.tick()
+            if i < early:  # the action this tick applied, as the env recorded it
+                acts.append(rt.env.action[0, idx].copy())
             if (i + 1) % every == 0:
                 z.append(float(snap["qpos"][2]))
                 z_ref.append(float(snap["ref_qpos"][2]))

@@ -269,7 +269,6 @@ def test_a_robot_lagging_its_reference_is_led_on_not_waited_for():
     no drift replan pulls the reference back to the seat (it plays on, as in training); with
     the lag check off (the default), the first drift replan rewinds it behind the frame it
     tracked."""
-    graph, _, _ = builtin_setup()
     seat = frame_state("get_up", 505, still=True)
     frames = {}
     for lag in (2.0, 0.0):
