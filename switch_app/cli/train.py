@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 import tyro
 
-from switch_app.graph import load_or_build
+from switch_app.graph import load_or_build, path_usage
 from switch_app.motion.library import MotionLibrary
 from switch_app.motion.manifest import load_library
 from switch_app.train.checkpoint import CheckpointError
@@ -110,12 +110,23 @@ def resolve_train_config(cmd: TrainCommandConfig) -> TrainConfig:
     return cfg
 
 
-def load_edges(cmd: TrainCommandConfig, library: MotionLibrary) -> tuple[np.ndarray, str]:
-    """Return (edges (E, 5), ``edges_hash``): the skill graph's transitions or an --edges file."""
+def load_edges(
+    cmd: TrainCommandConfig, library: MotionLibrary, usage: bool = False
+) -> tuple[np.ndarray, str, np.ndarray | None]:
+    """Return (edges (E, 5), ``edges_hash``, usage): the skill graph's or an --edges file's.
+
+    ``usage`` asks for each graph edge's ``path_usage`` (None for an --edges file, which
+    has no graph to plan on; ``--train.sampling.path-ratio`` then refuses it).
+    """
     if cmd.edges is None:
         graph, _, _ = load_or_build(library, cache_dir=cmd.graph_cache)
         edges = edges_from_graph(graph)
-        return edges, edges_hash(edges)
+        return edges, edges_hash(edges), path_usage(graph) if usage else None
+    if usage:
+        raise SystemExit(
+            f"switch train: error: --train.sampling.path-ratio weighs edges by the skill "
+            f"graph's shortest paths; {cmd.edges} (--edges) has no graph to plan on"
+        )
     path = cmd.edges
     try:
         raw = np.load(path) if path.suffix == ".npy" else np.loadtxt(path, delimiter=",", ndmin=2)
@@ -127,7 +138,7 @@ def load_edges(cmd: TrainCommandConfig, library: MotionLibrary) -> tuple[np.ndar
             f"{', '.join(EDGE_COLUMNS)}; got shape {raw.shape}"
         )
     edges = np.ascontiguousarray(raw, dtype=np.int64)
-    return edges, edges_hash(edges)
+    return edges, edges_hash(edges), None
 
 
 def check_run_folder(cmd: TrainCommandConfig) -> Path:
@@ -153,8 +164,8 @@ def run_train(cmd: TrainCommandConfig) -> dict:
     state = check_run_folder(cmd)
     library = load_library(cmd.motions)
     start = time.monotonic()
-    edges, graph_hash = load_edges(cmd, library)
-    runner = Runner(cfg, library, edges, cmd.out, graph_hash=graph_hash)
+    edges, graph_hash, usage = load_edges(cmd, library, usage=cfg.sampling.path_ratio > 0)
+    runner = Runner(cfg, library, edges, cmd.out, graph_hash=graph_hash, edge_usage=usage)
     # SIGTERM (kill, a job scheduler) saves the checkpoints like Ctrl-C does.
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:

@@ -34,6 +34,7 @@ from switch_app.graph.planners import ValueTable as ValueTable
 from switch_app.graph.planners import compute_values as compute_values
 from switch_app.graph.planners import make_entry_index as make_entry_index
 from switch_app.graph.planners import make_planner as make_planner
+from switch_app.graph.planners import path_usage as path_usage
 from switch_app.graph.planners import reconstruct_path as reconstruct_path
 from switch_app.graph.planners import target_prefix as target_prefix
 from switch_app.graph.sampling import AugmentedTrajectory as AugmentedTrajectory

@@ -209,6 +209,24 @@ def reconstruct_path(
     return PlannedPath(tuple(segs), tuple(trans), cost, bool(reached), bool(truncated))
 
 
+def path_usage(graph: SkillGraph, fraction: float = 0.1, max_segments: int = 64) -> np.ndarray:
+    """Return (M,) how many (start frame, commanded skill) shortest paths take each transition.
+
+    Every frame of every skill is a start and every other skill a command (its first
+    ``fraction`` of frames the target set, as the scheduler plans); a transition counts once
+    per path through it. This is the deployment's distribution of hops, against which
+    training's uniform share over all M transitions is thin: on the built-in library 900 of
+    3192 are ever used and 192 carry 80 % of the uses.
+    """
+    use = np.zeros(graph.num_transitions)
+    for q in range(graph.num_skills):
+        values = compute_values(graph, target_prefix(graph, q, fraction))
+        for v in np.flatnonzero(graph.frame_skill != q):
+            path = reconstruct_path(graph, values, int(v), max_segments)
+            np.add.at(use, np.asarray(path.transitions, np.int64), 1.0)
+    return use
+
+
 class GraphSearchPlanner:
     """Global planner: argmin_v lambda_cost c(x, v) + V*(v), then NextHop pointer chasing."""
 

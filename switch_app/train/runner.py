@@ -111,11 +111,13 @@ class Runner:
         edges: np.ndarray,
         out_dir: Path,
         graph_hash: str = "",
+        edge_usage: np.ndarray | None = None,
     ):
         """Build the run; ``edges`` is (E, 5) ``p, i, q, j, n_buffer`` (ignored without SG).
 
         ``graph_hash`` identifies the edges (``sampling.edges_hash``: their content, so a
-        change of deployment-only graph costs keeps a run resumable).
+        change of deployment-only graph costs keeps a run resumable). ``edge_usage`` (E,)
+        weighs ``cfg.sampling.path_ratio`` of the edge draws (``graph.path_usage``).
         """
         cfg = replace(cfg, env=replace(cfg.env, seed=cfg.seed))
         _check_motion_rate(library, cfg.env.dt)
@@ -123,9 +125,11 @@ class Runner:
         self.cfg, self.out_dir = cfg, Path(out_dir)
         self.iteration, self.env_steps = 0, 0
         table = FrameTable(library)
-        use_edges = edges if cfg.ablation.skill_graph else np.zeros((0, 5), np.int64)
+        sg = cfg.ablation.skill_graph
+        use_edges = edges if sg else np.zeros((0, 5), np.int64)
+        usage = edge_usage if sg and edge_usage is not None else None
         self.sampler = AdaptiveTrajectorySampler(
-            table, use_edges, cfg.sampling, cfg.env.dt, buffers=cfg.ablation.buffers
+            table, use_edges, cfg.sampling, cfg.env.dt, cfg.ablation.buffers, usage
         )
         self.curriculum = self._apply_curriculum(env=None)
         self.player = TrajectoryPlayer(table, self.sampler, cfg.env.num_envs, seed=cfg.seed)

@@ -64,6 +64,19 @@ class SamplingCfg:
     Counts feed back on themselves: a bin drawn more fails more. Session 7 found lie_down's
     sitting phase (5-10 s) holding 75 % of the single-skill starts of the shipped run's
     sampler, and every standing skill 1-3 % each."""
+    path_ratio: float = 0.0
+    """Share of the edge probability spread in proportion to each edge's ``usage`` (how many
+    of the scheduler's shortest paths take it, ``graph.path_usage``); 0 = off. The rest is
+    the failure-weighted mix above. Uniform over 3192 edges, a hop every plan out of
+    lie_down's sit takes (lie_down 245 -> get_up 494) was drawn about once per 200
+    iterations."""
+
+    def __post_init__(self) -> None:
+        for name in ("uniform_ratio", "path_ratio"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(
+                    f"train.sampling.{name} must lie in [0, 1], got {getattr(self, name)}"
+                )
 
 
 class AdaptiveTrajectorySampler:
@@ -76,10 +89,15 @@ class AdaptiveTrajectorySampler:
         cfg: SamplingCfg,
         dt: float,
         buffers: bool = True,
+        usage: np.ndarray | None = None,
     ):
-        """Build the bins of ``table``'s skills; ``edges`` is (E, 5), see ``EDGE_COLUMNS``."""
+        """Build the bins of ``table``'s skills; ``edges`` is (E, 5), see ``EDGE_COLUMNS``.
+
+        ``usage`` (E,) weighs ``cfg.path_ratio`` of the edge draws (None: no path share).
+        """
         self.table, self.cfg = table, cfg
         self.edges = _checked_edges(table, edges, buffers)
+        self.usage = _checked_usage(usage, len(self.edges))
         self.aug_prob = 0.0
         self.lead_steps = tuple(max(1, round(s / dt)) for s in cfg.lead_s)
         per_skill = [max(1, int(np.ceil(n * dt / cfg.bin_s))) for n in table.skill_len]
@@ -172,6 +190,9 @@ class AdaptiveTrajectorySampler:
             self._smoothed_bin_fail() if on else None, len(self.bin_fail), self.cfg
         )
         self.edge_probs = _mix(self.edge_weights() if on else None, len(self.edges), self.cfg)
+        r = self.cfg.path_ratio
+        if r > 0 and self.usage is not None and self.usage.sum() > 0:
+            self.edge_probs = (1 - r) * self.edge_probs + r * self.usage / self.usage.sum()
 
     def edge_weights(self) -> np.ndarray:
         """(E,) unnormalised edge weights from the failure rate, per ``cfg.edge_weight``."""
@@ -237,6 +258,19 @@ def _mix(weights: np.ndarray | None, n: int, cfg: SamplingCfg) -> np.ndarray:
     if weights is None or weights.sum() <= 0:
         return uniform
     return (1 - cfg.uniform_ratio) * weights / weights.sum() + cfg.uniform_ratio * uniform
+
+
+def _checked_usage(usage: np.ndarray | None, n_edges: int) -> np.ndarray | None:
+    """Validate an (E,) non-negative edge usage array (or pass None through)."""
+    if usage is None:
+        return None
+    u = np.asarray(usage, dtype=np.float64)
+    if u.shape != (n_edges,) or not np.all(np.isfinite(u)) or np.any(u < 0):
+        raise ValueError(
+            f"edge usage must be {n_edges} finite non-negative numbers (one per edge); "
+            f"got shape {u.shape}"
+        )
+    return u
 
 
 def _checked_edges(table: FrameTable, edges: np.ndarray, buffers: bool) -> np.ndarray:

@@ -20,6 +20,7 @@ from switch_app.graph import (
     TargetSet,
     compute_values,
     make_planner,
+    path_usage,
     reconstruct_path,
     target_prefix,
 )
@@ -43,6 +44,17 @@ def test_values_no_buffers_hand_computed():
     p = reconstruct_path(g, v, 0)
     assert _segments(p) == [("skill", 0, 1), ("skill", 3, 3)]
     assert p.transitions == (1,) and p.reached and p.cost == 2.5
+
+
+def test_path_usage_counts_the_hops_shortest_paths_take():
+    g = hand_graph_no_buffers()
+    # Command b (node 3): from 0 and 1 the path hops 1 -> 3 (transition 1); from 2 (a's
+    # end) there is no way. Command a: b has no hop back. Hop 0 -> 4 (cost 5) is never taken.
+    np.testing.assert_array_equal(path_usage(g, fraction=0.5), [0.0, 2.0])
+    g = hand_graph_buffers()
+    # Command b (nodes 4, 5 at 0.5): from 0 the buffered hop 0 -> 5 (V* 5); from 1 and 2
+    # the hop 2 -> 4; from 3 none.
+    np.testing.assert_array_equal(path_usage(g, fraction=0.5), [1.0, 2.0])
 
 
 def test_values_with_buffers_hand_computed():

@@ -95,3 +95,16 @@ def test_an_anchor_share_outside_0_1_is_a_parse_error(capsys):
     with pytest.raises(SystemExit) as e:
         main(["--out", "x", "--train.anchor-decay", "2"])
     assert e.value.code != 0 and "anchor_decay must lie in" in capsys.readouterr().err
+
+
+def test_path_ratio_plans_on_the_graph_and_refuses_an_edges_file(tmp_path):
+    import numpy as np
+    from tiny_run import TINY_EDGES
+
+    cmd = tiny_command(tmp_path)
+    sampling = replace(cmd.train.sampling, path_ratio=0.5)
+    cmd = replace(cmd, train=replace(cmd.train, sampling=sampling))
+    assert run_train(cmd)["iterations"] == 1
+    np.save(tmp_path / "edges.npy", TINY_EDGES)
+    with pytest.raises(SystemExit, match="edges.npy .--edges. has no graph"):
+        run_train(replace(cmd, out=tmp_path / "run2", edges=tmp_path / "edges.npy"))

@@ -140,6 +140,23 @@ def test_rate_bin_weight_divides_failures_by_steps_played(table):
     np.testing.assert_allclose(again.bin_probs, np.full(6, 1 / 6))  # no steps: no rate yet
 
 
+def test_path_ratio_draws_edges_the_scheduler_uses_more(table):
+    """A share of the draws follows each edge's path usage, the rest the failure mix."""
+    usage = np.array([0.0, 3.0])  # edge 0 is on no shortest path
+    s = AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(path_ratio=0.5), 0.02, usage=usage)
+    np.testing.assert_allclose(s.edge_probs, [0.25, 0.75])  # no failures yet: uniform half
+    s.aug_prob = 1.0
+    rng = np.random.default_rng(4)
+    draws = [HOP[s(rng).transition] for _ in range(400)]
+    assert 0.68 < np.mean(np.equal(draws, 1)) < 0.82
+    off = AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(), 0.02, usage=usage)
+    np.testing.assert_allclose(off.edge_probs, [0.5, 0.5])  # path_ratio 0: usage unused
+    with pytest.raises(ValueError, match="one per edge"):
+        AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(), 0.02, usage=np.ones(3))
+    with pytest.raises(ValueError, match="path_ratio must lie in"):
+        SamplingCfg(path_ratio=1.5)
+
+
 def test_buffers_off_zeroes_buffer_counts_and_bad_edges_are_refused(table):
     s = AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(), 0.02, buffers=False)
     assert s.edges[:, 4].tolist() == [0, 0]
