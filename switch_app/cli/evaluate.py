@@ -47,6 +47,7 @@ from switch_app.eval.report import (
 from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_tasks, with_series
 from switch_app.graph.config import GraphCfg
 from switch_app.motion.manifest import load_library
+from switch_app.scheduler.config import SchedulerCfg
 
 NO_POLICY = "none"
 NO_POLICY_LABEL = "none (PD+prior)"
@@ -98,6 +99,9 @@ class EvalConfig:
     """Skill graph the scheduler plans over: the hop costs (deployment-only, e.g.
     ``--graph.hop-height-weight 0`` to compare planners) and the edges (the policy was
     trained on the default's)."""
+    scheduler: SchedulerCfg = field(default_factory=SchedulerCfg)
+    """Online scheduler settings (e.g. ``--scheduler.drift-lag-s 2``); the push-recovery
+    scenario's ``none`` mode turns its e-stop and drift replans off on top of these."""
 
 
 def resolve_policy(text: str) -> PolicySpec:
@@ -162,7 +166,10 @@ def make_tasks(cfg: EvalConfig, specs: list[PolicySpec], plans: list[TrialPlan])
     if not modes:
         raise SystemExit("switch eval: error: --recovery-modes needs at least one mode")
     tasks = [
-        TrialTask(s, p, cfg.trial, m, graph=cfg.graph) for s in specs for m in modes for p in plans
+        TrialTask(s, p, cfg.trial, m, graph=cfg.graph, scheduler=cfg.scheduler)
+        for s in specs
+        for m in modes
+        for p in plans
     ]
     return with_series(tasks, cfg.trial.series_trials)
 
@@ -212,6 +219,7 @@ def run_eval(cfg: EvalConfig) -> dict:
         "motions": cfg.motions,
         "policies": [dataclasses.asdict(s) for s in specs],
         "graph": dataclasses.asdict(cfg.graph),
+        "scheduler": dataclasses.asdict(cfg.scheduler),
     }
     report = report_dict(rows, results, meta)
     if cfg.out is not None:

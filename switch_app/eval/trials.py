@@ -34,6 +34,7 @@ import numpy as np
 from switch_app.eval import metrics
 from switch_app.eval.levels import TrialPlan
 from switch_app.graph.config import GraphCfg
+from switch_app.scheduler.config import SchedulerCfg
 
 
 @dataclass(frozen=True)
@@ -392,35 +393,46 @@ class TrialTask:
     keep_series: bool = False
     graph: GraphCfg = field(default_factory=GraphCfg)
     """Skill graph the scheduler plans over (``switch eval --graph.*``)."""
+    scheduler: SchedulerCfg = field(default_factory=SchedulerCfg)
+    """Scheduler settings (``switch eval --scheduler.*``); mode ``none`` turns its recovery off."""
 
 
 DEFAULT_GRAPH = GraphCfg()
 """The skill graph trials plan over unless ``--graph.*`` says otherwise (frozen, shared)."""
+DEFAULT_SCHEDULER = SchedulerCfg()
+"""The scheduler settings trials run with unless ``--scheduler.*`` says otherwise."""
 _RUNTIMES: dict[tuple, object] = {}
-"""Per-process cache: (checkpoint, motions, mode, graph config) -> Runtime."""
+"""Per-process cache: (checkpoint, motions, mode, graph, scheduler config) -> Runtime."""
 
 
-def runtime_cfg(mode: str, graph: GraphCfg = DEFAULT_GRAPH):
-    """RuntimeCfg of a recovery mode (the scheduler's defaults, or recovery disabled)."""
+def runtime_cfg(
+    mode: str, graph: GraphCfg = DEFAULT_GRAPH, scheduler: SchedulerCfg = DEFAULT_SCHEDULER
+):
+    """RuntimeCfg of a recovery mode (``scheduler`` as given, or its recovery disabled)."""
     from switch_app.eval.runtime import RuntimeCfg
-    from switch_app.scheduler import SchedulerCfg
 
     if mode == "scheduler":
-        return RuntimeCfg(graph=graph)
+        return RuntimeCfg(scheduler=scheduler, graph=graph)
     if mode == "none":
-        return RuntimeCfg(scheduler=SchedulerCfg(B=NO_RECOVERY_B, drift_replan=False), graph=graph)
+        off = replace(scheduler, B=NO_RECOVERY_B, drift_replan=False)
+        return RuntimeCfg(scheduler=off, graph=graph)
     raise ValueError(f"unknown recovery mode {mode!r}; use scheduler or none")
 
 
-def get_runtime(spec: PolicySpec, mode: str, graph: GraphCfg = DEFAULT_GRAPH):
-    """Return this process's Runtime for (spec, mode, graph), building it on first use."""
-    key = (spec.checkpoint, spec.motions, mode, graph)
+def get_runtime(
+    spec: PolicySpec,
+    mode: str,
+    graph: GraphCfg = DEFAULT_GRAPH,
+    scheduler: SchedulerCfg = DEFAULT_SCHEDULER,
+):
+    """Return this process's Runtime for (spec, mode, graph, scheduler), built on first use."""
+    key = (spec.checkpoint, spec.motions, mode, graph, scheduler)
     if key not in _RUNTIMES:
         from switch_app.eval.runtime import Runtime
         from switch_app.motion.manifest import load_library
 
         library = load_library(spec.motions)
-        cfg = runtime_cfg(mode, graph)
+        cfg = runtime_cfg(mode, graph, scheduler)
         if spec.checkpoint is None:
             _RUNTIMES[key] = Runtime(library, None, cfg)
         else:
@@ -430,7 +442,7 @@ def get_runtime(spec: PolicySpec, mode: str, graph: GraphCfg = DEFAULT_GRAPH):
 
 def run_task(task: TrialTask) -> TrialResult:
     """Run one task in this process."""
-    rt = get_runtime(task.spec, task.mode, task.graph)
+    rt = get_runtime(task.spec, task.mode, task.graph, task.scheduler)
     if task.plan.targets:
         return run_level_trial(rt, task.plan, task.cfg, task.spec.label, task.keep_series)
     return run_recovery_trial(rt, task.plan, task.cfg, task.spec.label, task.mode, task.keep_series)

@@ -166,6 +166,21 @@ def test_eval_graph_options_reach_the_scheduler(runtime):
     assert report["meta"]["graph"]["hop_height_weight"] == 0.0
 
 
+def test_eval_scheduler_options_reach_the_trials_runtime():
+    """--scheduler.* sets the trials' scheduler; mode none turns its recovery off on top."""
+    from switch_app.eval.trials import NO_RECOVERY_B, runtime_cfg
+
+    cfg = parse(["eval", "--scheduler.drift-lag-s", "2", "--scheduler.A", "5", *TINY_ARGS])
+    assert (cfg.scheduler.drift_lag_s, cfg.scheduler.A) == (2.0, 5.0)
+    plan = TrialPlan("easy", 0, "stand", 0, ("walk",))
+    (task,) = make_tasks(cfg, [NONE], [plan])
+    assert task.scheduler == cfg.scheduler
+    rt = get_runtime(NONE, "scheduler", task.graph, task.scheduler)
+    assert rt.scheduler.cfg.drift_lag_s == 2.0 and rt.scheduler.cfg.A == 5.0
+    off = runtime_cfg("none", task.graph, task.scheduler).scheduler
+    assert (off.B, off.drift_replan, off.drift_lag_s) == (NO_RECOVERY_B, False, 2.0)
+
+
 def test_eval_only_reruns_the_named_trials_and_logs_their_paths(capsys):
     cfg = parse(["eval", "--trials", "3", "--levels", "easy,medium", *TINY_ARGS])
     full = run_eval(cfg)
