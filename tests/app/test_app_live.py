@@ -251,9 +251,14 @@ def _robot_drawn(live: Live, cdp, timeout: float) -> int:
         )
         moved = _poll(lambda b=before: _changed(b, _shot(cdp)), 15.0)
         app.render_once()
-        if moved and _poll(lambda b=before: not _changed(b, _shot(cdp), min_px=200), 6.0):
+        # The restore shows up as slowly as the lift: 6 s here failed under load (the page
+        # had come back by the next shot), and the test was flaky for two sessions.
+        if moved and _poll(lambda b=before: not _changed(b, _shot(cdp), min_px=200), 15.0):
             return moved
-    raise AssertionError(f"the robot never showed up in the page within {timeout} s")
+    ARTIFACTS.mkdir(exist_ok=True)
+    shot = ARTIFACTS / "app_browser_no_robot.png"
+    shot.write_bytes(_png(cdp))
+    raise AssertionError(f"the robot never showed up in the page within {timeout} s (see {shot})")
 
 
 def _poll(cond, timeout: float):
