@@ -126,10 +126,13 @@ class Runner:
         self.iteration, self.env_steps = 0, 0
         table = FrameTable(library)
         sg = cfg.ablation.skill_graph
-        use_edges = edges if sg else np.zeros((0, 5), np.int64)
-        usage = edge_usage if sg and edge_usage is not None else None
         self.sampler = AdaptiveTrajectorySampler(
-            table, use_edges, cfg.sampling, cfg.env.dt, cfg.ablation.buffers, usage
+            table,
+            edges if sg else np.zeros((0, 5), np.int64),
+            cfg.sampling,
+            cfg.env.dt,
+            buffers=cfg.ablation.buffers,
+            usage=edge_usage if sg else None,
         )
         self.curriculum = self._apply_curriculum(env=None)
         self.player = TrajectoryPlayer(table, self.sampler, cfg.env.num_envs, seed=cfg.seed)
