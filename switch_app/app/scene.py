@@ -10,6 +10,7 @@ on a private ``MjData``. All pose updates of a frame go out inside one ``server.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import mujoco
@@ -35,6 +36,12 @@ class SceneCfg:
     """Ghost opacity (0 = invisible, 1 = opaque)."""
     shadows: bool = True
     """Cast shadows from the default lights (off: cheaper for software renderers)."""
+    mesh_detail: float = 0.1
+    """Share of each visual mesh's triangles that is drawn (quadric decimation); 1: all.
+
+    The G1's meshes have 393 k triangles, drawn twice (robot and ghost); a browser without a
+    GPU spends its frame on them (Chromium's software WebGL: ~4 s a frame, the same at a
+    quarter of the pixels). A tenth keeps the links' shapes and sends 10x fewer bytes."""
     push_body: str = "torso_link"
     """Body the push arrow points at (the Runtime pushes the same body)."""
     arrow_length: float = 0.6
@@ -85,13 +92,43 @@ def visual_geoms(model: mujoco.MjModel, body: int) -> list[int]:
     return [int(g) for g in ids if model.geom_rgba[g, 3] > 0]
 
 
+def display_model(model: mujoco.MjModel, detail: float) -> mujoco.MjModel:
+    """Return a copy of ``model`` whose meshes keep ``detail`` of their triangles.
+
+    Only the drawn geometry changes: bodies, joints and kinematics are the model's, so the
+    copy poses exactly like it. Meshes with texture coordinates, or too small to gain, are
+    kept whole. The copy's spare vertex and face slots stay allocated, unused.
+    """
+    if not 0.0 < detail <= 1.0:
+        raise ValueError(f"SceneCfg.mesh_detail: expected a share in (0, 1], got {detail}")
+    out = copy.copy(model)
+    if detail == 1.0:
+        return out
+    import fast_simplification
+
+    for i in range(model.nmesh):
+        nf = int(model.mesh_facenum[i])
+        if model.mesh_texcoordnum[i] > 0 or nf * detail < 100:
+            continue
+        va, vn = int(model.mesh_vertadr[i]), int(model.mesh_vertnum[i])
+        fa = int(model.mesh_faceadr[i])
+        verts, faces = fast_simplification.simplify(
+            model.mesh_vert[va : va + vn], model.mesh_face[fa : fa + nf], 1.0 - detail
+        )
+        out.mesh_vert[va : va + len(verts)] = verts
+        out.mesh_face[fa : fa + len(faces)] = faces
+        out.mesh_vertnum[i], out.mesh_facenum[i] = len(verts), len(faces)
+    return out
+
+
 class RobotScene:
     """Robot, ghost and push arrow in a viser scene; ``update(snap)`` poses them."""
 
     def __init__(self, server, model: mujoco.MjModel, cfg: SceneCfg = SceneCfg()):
         from mjviser import ViserMujocoScene
 
-        self.server, self.model, self.cfg = server, model, cfg
+        self.server, self.cfg = server, cfg
+        self.model = model = display_model(model, cfg.mesh_detail)
         self.ghost_mode = cfg.ghost_mode
         server.scene.set_up_direction("+z")
         server.scene.configure_default_lights(cast_shadow=cfg.shadows)

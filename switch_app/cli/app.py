@@ -30,6 +30,7 @@ import tyro
 from switch_app import paths
 from switch_app.app.headless import HeadlessCfg, parse_script, run_headless
 from switch_app.app.logging import RerunCfg, RerunLogger
+from switch_app.app.scene import SceneCfg
 from switch_app.app.server import App, ServerCfg
 from switch_app.app.session import Session, SessionCfg
 from switch_app.eval.runtime import Runtime, RuntimeCfg, SetPlanner
@@ -80,6 +81,9 @@ class AppConfig:
     """Headless: print the report as JSON only."""
     render_hz: float = 30.0
     """Web app scene update rate, Hz."""
+    scene: SceneCfg = field(default_factory=SceneCfg)
+    """Web app look: ghost, shadows, camera, mesh detail (``--scene.mesh-detail 1`` draws the
+    G1's full meshes, for a browser with a GPU)."""
     graph: GraphCfg = field(default_factory=GraphCfg)
     """Skill graph the scheduler plans over (hop costs are deployment-only; the policy was
     trained on the default's edges)."""
@@ -190,7 +194,9 @@ def _text_report(r: dict) -> str:
 
 
 def _serve(cfg: AppConfig, session: Session, logger) -> None:
-    app = App(session, ServerCfg(host=cfg.host, port=cfg.port, render_hz=cfg.render_hz)).start()
+    app = App(
+        session, ServerCfg(host=cfg.host, port=cfg.port, render_hz=cfg.render_hz, scene=cfg.scene)
+    ).start()
     if app.port != cfg.port:
         print(f"switch-app: port {cfg.port} is taken, using {app.port}", file=sys.stderr)
     if cfg.host in ("0.0.0.0", "::"):

@@ -271,21 +271,28 @@ def _poll(cond, timeout: float):
     return None
 
 
-def _stable_shot(cdp, timeout: float = 15.0) -> np.ndarray:
-    """Return a shot once the next one shows the same page."""
-    prev = _shot(cdp)
-    deadline = time.time() + timeout
+def _stable_shot(cdp, settle: float = 6.0, timeout: float = 30.0) -> np.ndarray:
+    """Return a shot once the page has shown the same for ``settle`` s.
+
+    The same to within 8 levels a pixel. The page keeps changing for tens of seconds after
+    it loads (it fades in, in steps seconds apart), and a shot taken before it settled failed
+    the restore check below and cost a second lift, 25-35 s (session 17).
+    """
+    prev, since = _shot(cdp), time.time()
+    deadline = since + timeout
     while time.time() < deadline:
         cur = _shot(cdp)
-        if not _changed(prev, cur, min_px=50):
+        if _changed(prev, cur, min_px=50, tol=8):
+            prev, since = cur, time.time()
+        elif time.time() - since >= settle:
             return cur
-        prev = cur
     return prev
 
 
-def _changed(a: np.ndarray, b: np.ndarray, min_px: int = 1500) -> int:
-    """Pixels that differ clearly between two shots, or 0 when fewer than ``min_px`` do."""
-    n = int(np.any(np.abs(a.astype(int) - b.astype(int)) > 40, axis=-1).sum())
+def _changed(a: np.ndarray, b: np.ndarray, min_px: int = 1500, tol: int = 40) -> int:
+    """Pixels off by more than ``tol`` levels between two shots, or 0 when fewer than
+    ``min_px`` are."""
+    n = int(np.any(np.abs(a.astype(int) - b.astype(int)) > tol, axis=-1).sum())
     return n if n >= min_px else 0
 
 

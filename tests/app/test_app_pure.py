@@ -19,7 +19,7 @@ from switch_app.app.panels import (
     skill_button_colours,
     status_markdown,
 )
-from switch_app.app.scene import follow_offset, ghost_qpos, push_arrow
+from switch_app.app.scene import display_model, follow_offset, ghost_qpos, push_arrow
 from switch_app.app.session import Session, heading_yaw, history_row, push_force
 from switch_app.eval.runtime import Push, SwitchSkill
 from switch_app.graph import GraphCfg, make_graph
@@ -302,3 +302,31 @@ def test_gui_buttons_only_enqueue(tmp_path):
         assert skills.handles["walk"].color == "green"
     finally:
         server.stop()
+
+
+def test_display_model_draws_fewer_triangles_of_the_same_shapes_and_poses_alike():
+    import mujoco
+    from scipy.spatial import cKDTree
+
+    from switch_app.robot import default_qpos, load_model
+
+    model = load_model()
+    light = display_model(model, 0.1)
+    assert light.mesh_facenum.sum() < 0.12 * model.mesh_facenum.sum()
+    assert np.all(light.mesh_facenum <= model.mesh_facenum)
+    for i in range(model.nmesh):  # each decimated mesh's vertices lie on the full one's
+        va, fa = model.mesh_vertadr[i], light.mesh_faceadr[i]
+        full = model.mesh_vert[va : va + model.mesh_vertnum[i]]
+        fewer = light.mesh_vert[va : va + light.mesh_vertnum[i]]
+        off = cKDTree(full).query(fewer)[0]  # to the nearest full-mesh vertex, m
+        assert off.max() < 0.03 and off.mean() < 0.003  # found: 2.1 cm, 2.2 mm
+        assert light.mesh_face[fa : fa + light.mesh_facenum[i]].max() < len(fewer)
+    d, d2 = mujoco.MjData(model), mujoco.MjData(light)
+    d.qpos[:] = d2.qpos[:] = default_qpos()
+    mujoco.mj_kinematics(model, d)
+    mujoco.mj_kinematics(light, d2)
+    np.testing.assert_array_equal(d.xpos, d2.xpos)
+    assert model.mesh_facenum.sum() == load_model().mesh_facenum.sum()  # the source untouched
+    assert display_model(model, 1.0).mesh_facenum.sum() == model.mesh_facenum.sum()
+    with pytest.raises(ValueError, match="mesh_detail"):
+        display_model(model, 0.0)
