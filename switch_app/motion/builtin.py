@@ -347,14 +347,22 @@ def _crouch_joints(q0: np.ndarray) -> np.ndarray:
     return posture(legs, waist_pitch=0.5)
 
 
-def _crouch_pose(tl: Timeline, q0: np.ndarray) -> dict[str, np.ndarray]:
+def _crouch_pose(
+    tl: Timeline, q0: np.ndarray, com_back: float = CROUCH_COM_BACK
+) -> dict[str, np.ndarray]:
     """Return the crouch's channels: the COM over the feet and the seat on the floor.
 
     Probed with the pelvis height and pitch free and the seat's floor task on, so the
     pelvis target it returns puts the seat on the floor without that task.
+
+    Args:
+        tl: the timeline whose last key places the feet.
+        q0: the standing posture the crouch's arms and legs are set from.
+        com_back: how far behind the feet's balance point the COM goes, m.
+
     """
     mid = 0.5 * (_support_centre(tl, "l") + _support_centre(tl, "r"))
-    com = mid - [CROUCH_COM_BACK, 0.0]
+    com = mid - [com_back, 0.0]
     joints = _crouch_joints(q0)
     free = np.array([0.0, 0.0, 0.0, 3.0, 0.0, 3.0])
     seated = {**tl.last(), "joints": joints, "com": com, "w_pelvis": free}
@@ -493,6 +501,16 @@ REACH = (-0.5, 0.2, 0.0, 1.5)
 """Shoulder pitch/roll/yaw and elbow of the arms reaching along the thighs to the knees."""
 ROLL_TIME = 0.6
 """Duration of the waist roll over to the other planted foot between the knees, s."""
+RISE_COM_BACK = CROUCH_COM_BACK
+"""How far behind the feet's balance point the COM is when get_up's seat lifts off, m.
+
+At CROUCH_COM_BACK (shipped) get_up leans into lie_down's own crouch, the COM 5 cm behind
+the balance point, 4.5 cm inside the heel edge. Less leans the torso further forward before
+the lift-off (0.02: 7.5 cm inside; the IK reaches it). Changing it changes the library (its
+hash, the graph's edges) and needs a fine-tune (session 17, see TRAINING.md)."""
+RISE_TIME = CROUCH_TIME
+"""Duration of get_up's rise from the crouch to the squat, s (CROUCH_TIME shipped: the seat
+lifts at up to 0.16 m/s; 4 s: 0.12)."""
 
 
 def _sit_up(tl: Timeline, q0: np.ndarray, sit: dict[str, np.ndarray]) -> None:
@@ -663,10 +681,12 @@ def get_up(lying: MotionClip | None = None) -> MotionClip:
     # comes over the feet before anything lifts (the COM task fades in from where it is).
     crouch, squat = poses["crouch"], poses["squat"]
     tl.move(1.0, w_com=squat["w_com"], w_pelvis=squat["w_pelvis"], advance=False)
+    if RISE_COM_BACK != CROUCH_COM_BACK:
+        crouch = _crouch_pose(tl, q0, RISE_COM_BACK)
     tl.move(2.0, joints=crouch["joints"], pelvis=crouch["pelvis"], com=crouch["com"])
     # Rise: the floor task lets go, the seat lifts straight up with the COM over the feet.
     tl.move(0.4, floor=floor())
-    tl.move(CROUCH_TIME, pelvis=squat["pelvis"], joints=squat["joints"], com=squat["com"])
+    tl.move(RISE_TIME, pelvis=squat["pelvis"], joints=squat["joints"], com=squat["com"])
     tl.move(1.8, joints=stand_ch["joints"], pelvis=stand_ch["pelvis"])
     tl.wait(0.3)
     return clip_from_timeline(

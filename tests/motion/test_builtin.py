@@ -334,3 +334,36 @@ def test_the_via_squat_lie_down_passes_the_squat_in_motion_leaning_forward():
 def test_the_held_squat_fails_the_in_motion_check(library):
     """The check can fail: the shipped lie_down holds the squat (LIE_DOWN_HOLDS_SQUAT)."""
     assert _lie_down_descent_vz(library["lie_down"]).max() > -0.02
+
+
+def _lift_off(clip) -> tuple[float, float]:
+    """Return get_up's COM behind the feet's balance point where its seat lifts off, m, and
+    the peak rise speed of its pelvis from there to the squat, m/s."""
+    from switch_app.motion.builtin import FOOT_CENTRE, SQUAT_HEIGHT
+
+    z = clip.root_pos_w[:, 2]
+    up = int(np.argmax(z > 0.25))  # rising: lying and sitting, the pelvis is below 0.16 m
+    vz = np.gradient(z) * clip.fps
+    lift = int(np.flatnonzero(vz[:up] < 0.01)[-1])  # the seat's last still frame
+    model = g1.load_model(copy=False)
+    data = mujoco.MjData(model)
+    data.qpos[:] = clip.qpos()[lift]
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    ankles = [model.body(f"{s}_ankle_roll_link").id for s in ("left", "right")]
+    back = data.xpos[ankles, 0].mean() + FOOT_CENTRE[0] - data.subtree_com[1, 0]
+    rise = np.diff(z[lift : lift + int(np.argmax(z[lift:] > SQUAT_HEIGHT - 0.01))]) * clip.fps
+    return float(back), float(rise.max())
+
+
+def test_get_up_leans_further_forward_and_rises_slower_when_asked(library, monkeypatch):
+    """RISE_COM_BACK and RISE_TIME reshape only get_up's lift-off (session 17's variant);
+    the shipped values keep lie_down's crouch, 5 cm behind the balance point."""
+    import switch_app.motion.builtin as builtin
+
+    back, speed = _lift_off(library["get_up"])
+    assert 0.04 < back < 0.06 and speed > 0.14, (back, speed)
+    monkeypatch.setattr(builtin, "RISE_COM_BACK", 0.02)
+    monkeypatch.setattr(builtin, "RISE_TIME", 4.0)
+    back, speed = _lift_off(builtin.get_up(library["lie_down"]))
+    assert 0.01 < back < 0.03 and speed < 0.13, (back, speed)
