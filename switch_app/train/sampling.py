@@ -265,11 +265,12 @@ def _checked_usage(usage: np.ndarray | None, n_edges: int) -> np.ndarray | None:
     if usage is None:
         return None
     u = np.asarray(usage, dtype=np.float64)
-    if u.shape != (n_edges,) or not np.all(np.isfinite(u)) or np.any(u < 0):
-        raise ValueError(
-            f"edge usage must be {n_edges} finite non-negative numbers (one per edge); "
-            f"got shape {u.shape}"
-        )
+    want = f"edge usage must be {n_edges} finite non-negative numbers (one per edge)"
+    if u.shape != (n_edges,):
+        raise ValueError(f"{want}; got shape {u.shape}")
+    bad = np.flatnonzero(~np.isfinite(u) | (u < 0))
+    if len(bad):
+        raise ValueError(f"{want}; edge {bad[0]} has {u[bad[0]]} ({len(bad)} such edges)")
     return u
 
 

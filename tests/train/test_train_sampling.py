@@ -153,6 +153,8 @@ def test_path_ratio_draws_edges_the_scheduler_uses_more(table):
     np.testing.assert_allclose(off.edge_probs, [0.5, 0.5])  # path_ratio 0: usage unused
     with pytest.raises(ValueError, match="one per edge"):
         AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(), 0.02, usage=np.ones(3))
+    with pytest.raises(ValueError, match=r"edge 1 has -1.0 \(1 such edges\)"):
+        AdaptiveTrajectorySampler(table, TINY_EDGES, SamplingCfg(), 0.02, usage=[2.0, -1.0])
     with pytest.raises(ValueError, match="path_ratio must lie in"):
         SamplingCfg(path_ratio=1.5)
 
