@@ -682,6 +682,8 @@ def get_up(lying: MotionClip | None = None) -> MotionClip:
     crouch, squat = poses["crouch"], poses["squat"]
     tl.move(1.0, w_com=squat["w_com"], w_pelvis=squat["w_pelvis"], advance=False)
     if RISE_COM_BACK != CROUCH_COM_BACK:
+        # Probed here, from get_up's own feet: at CROUCH_COM_BACK lie_down's crouch is reused
+        # as is, since a fresh probe differs in the last bits and would change the library.
         crouch = _crouch_pose(tl, q0, RISE_COM_BACK)
     tl.move(2.0, joints=crouch["joints"], pelvis=crouch["pelvis"], com=crouch["com"])
     # Rise: the floor task lets go, the seat lifts straight up with the COM over the feet.
