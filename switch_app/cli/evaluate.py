@@ -46,6 +46,7 @@ from switch_app.eval.report import (
 )
 from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_tasks, with_series
 from switch_app.graph.config import GraphCfg
+from switch_app.motion.library import MotionLibrary
 from switch_app.motion.manifest import load_library
 from switch_app.scheduler.config import SchedulerCfg
 
@@ -147,9 +148,8 @@ def _draw_plans(cfg: EvalConfig, skill_len: dict[str, int]) -> list[TrialPlan]:
     return make_plans(levels, cfg.trials, cfg.seed, skill_len, push, horizon)
 
 
-def skill_lengths(cfg: EvalConfig) -> dict[str, int]:
+def skill_lengths(cfg: EvalConfig, library: MotionLibrary) -> dict[str, int]:
     """Frames per skill of the library, restricted to --skills."""
-    library = load_library(cfg.motions)
     lengths = {c.name: c.num_frames for c in library.clips}
     if cfg.skills is None:
         return lengths
@@ -203,8 +203,9 @@ def write_outputs(out: Path, cfg: EvalConfig, rows, results, report: dict) -> No
 def run_eval(cfg: EvalConfig) -> dict:
     """Run the evaluation, print the table (or JSON), write --out; return the report dict."""
     specs = resolve_policies(cfg)
+    library = load_library(cfg.motions)
     try:
-        plans = make_eval_plans(cfg, skill_lengths(cfg))
+        plans = make_eval_plans(cfg, skill_lengths(cfg, library))
     except ValueError as e:
         raise SystemExit(f"switch eval: error: {e}") from None
     tasks = make_tasks(cfg, specs, plans)
@@ -217,6 +218,8 @@ def run_eval(cfg: EvalConfig) -> dict:
         "levels": cfg.levels,
         "push_force": cfg.push_force,
         "motions": cfg.motions,
+        # Which frames the trials tracked: a re-authored built-in library keeps its name.
+        "library_hash": library.content_hash(),
         "policies": [dataclasses.asdict(s) for s in specs],
         "graph": dataclasses.asdict(cfg.graph),
         "scheduler": dataclasses.asdict(cfg.scheduler),

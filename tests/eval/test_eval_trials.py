@@ -27,6 +27,7 @@ from switch_app.eval.trials import (
     run_task,
     run_tasks,
 )
+from switch_app.motion.builtin import builtin_library
 
 TINY = TrialCfg(settle_s=0.1, hold_s=0.2, timeout_s=0.6, max_timeout_s=0.6, series_trials=1)
 NONE = PolicySpec("none", None)
@@ -164,6 +165,8 @@ def test_eval_graph_options_reach_the_scheduler(runtime):
     assert _first_hop_height_gap(runtime, "kungfu", 210, "get_up") <= 0.05 + 1e-6
     report = run_eval(dataclasses.replace(cfg, trials=1, levels="easy", json=True))
     assert report["meta"]["graph"]["hop_height_weight"] == 0.0
+    # The library's hash tells a re-authored built-in library from the shipped one.
+    assert report["meta"]["library_hash"] == builtin_library().content_hash()
 
 
 def test_eval_scheduler_options_reach_the_trials_runtime():
