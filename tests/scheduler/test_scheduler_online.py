@@ -264,16 +264,27 @@ def test_drift_on_the_commanded_skill_goes_on_with_it(planner):
     assert s.mode == "tracking"
 
 
+def _get_up_lift_off() -> tuple[int, int]:
+    """Return get_up's last frame with the seat on the floor and its first 3 cm above it.
+
+    The frames move when get_up is re-authored (shipped: 514 and 541).
+    """
+    z = builtin_setup()[1].library["get_up"].qpos()[:, 2]
+    seated = int(np.flatnonzero(z < 0.15)[-1])
+    return seated, seated + int(np.argmax(z[seated:] > z[seated] + 0.03))
+
+
 def test_a_robot_lagging_its_reference_is_led_on_not_waited_for():
     """Sitting still on get_up's seat while the reference rises ahead: within drift_lag_s
     no drift replan pulls the reference back to the seat (it plays on, as in training); with
     the lag check off (the default), the first drift replan rewinds it behind the frame it
     tracked."""
-    seat = frame_state("get_up", 505, still=True)
+    seated, risen = _get_up_lift_off()
+    seat = frame_state("get_up", seated, still=True)
     frames = {}
     for lag in (2.0, 0.0):
         s = make_scheduler(initial_skill="get_up", drift_lag_s=lag)
-        s.start_at("get_up", 540)
+        s.start_at("get_up", risen)
         s.reset(np.zeros(1, np.int64))
         c = Clock(s)
         c.run(5)  # on the reference
