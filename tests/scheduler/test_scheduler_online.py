@@ -265,13 +265,13 @@ def test_drift_on_the_commanded_skill_goes_on_with_it(planner):
 
 
 def _get_up_lift_off() -> tuple[int, int]:
-    """Return get_up's last frame with the seat on the floor and its first 3 cm above it.
+    """Return get_up's last frame with the seat on the floor and its first 5 cm above it.
 
-    The frames move when get_up is re-authored (shipped: 514 and 541).
+    The frames move when get_up is re-authored (shipped: 514 and 550).
     """
     z = builtin_setup()[1].library["get_up"].qpos()[:, 2]
     seated = int(np.flatnonzero(z < 0.15)[-1])
-    return seated, seated + int(np.argmax(z[seated:] > z[seated] + 0.03))
+    return seated, seated + int(np.argmax(z[seated:] > z[seated] + 0.05))
 
 
 def test_a_robot_lagging_its_reference_is_led_on_not_waited_for():
