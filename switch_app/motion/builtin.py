@@ -506,8 +506,10 @@ RISE_COM_BACK = CROUCH_COM_BACK
 
 At CROUCH_COM_BACK (shipped) get_up leans into lie_down's own crouch, the COM 5 cm behind
 the balance point, 4.5 cm inside the heel edge. Less leans the torso further forward before
-the lift-off (0.02: 7.5 cm inside; the IK reaches it). Changing it changes the library (its
-hash, the graph's edges) and needs a fine-tune (session 17, see TRAINING.md)."""
+the lift-off. At 0.02 the waist pitch reaches its limit (0.52 rad) and the IK jumps there, a
+reference step of d 5.4 (the scheduler's A covers 2.5); 0.025 and 0.03 stay below it (0.504,
+0.500 rad; largest step 2.02, as shipped). Changing it changes the library (its hash, the
+graph's edges) and needs a fine-tune (sessions 17-18, see TRAINING.md)."""
 RISE_TIME = CROUCH_TIME
 """Duration of get_up's rise from the crouch to the squat, s (CROUCH_TIME shipped: the seat
 lifts at up to 0.16 m/s; 4 s: 0.12)."""
