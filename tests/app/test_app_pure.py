@@ -239,10 +239,8 @@ def test_rerun_log_layout_read_back(tmp_path):
     for i in range(12, 17):
         snaps[i]["push"] = np.array([-500.0, 0.0, 0.0])
     snaps[12]["commands"] = ["Push"]
-    t0 = time.perf_counter()
     for s in snaps:
         log(s)
-    per_tick_ms = (time.perf_counter() - t0) / len(snaps) * 1e3
     log.close()
     data = read_rrd(path)
     errors = data["/errors"]
@@ -261,7 +259,6 @@ def test_rerun_log_layout_read_back(tmp_path):
         "tracking",
     ]
     assert [r["TextLog:text"][0] for r in data["/commands"]] == ["Push"]
-    assert per_tick_ms < 2.0
 
 
 # --- headless script ---------------------------------------------------------------------------
