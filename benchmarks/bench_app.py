@@ -1,4 +1,5 @@
-"""Web app timings: Runtime tick, rerun log per tick, one render frame, the live render-loop rate.
+"""Web app timings: Runtime tick, rerun log per tick, one render frame, the live render-loop rate,
+and the graph view's data (layout, colours, edge subsample) for a synthetic 100k-node graph.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_app.py [--policy policies/default/checkpoint.pt]``
 (no browser attached; a browser adds only its websocket traffic to this process).
@@ -11,10 +12,14 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
+from switch_app.app import graph_view as gv
 from switch_app.app.logging import RerunCfg, RerunLogger
 from switch_app.app.server import App, ServerCfg
 from switch_app.app.session import Session
 from switch_app.eval.runtime import Runtime, SwitchSkill
+from switch_app.graph import GraphCfg, make_graph
 from switch_app.motion.builtin import builtin_library
 
 
@@ -23,6 +28,23 @@ def ms_per_call(fn, n: int) -> float:
     for _ in range(n):
         fn()
     return (time.perf_counter() - t0) / n * 1e3
+
+
+def graph_view_s(num_frames: int = 100_000, num_edges: int = 40_000) -> tuple[int, float]:
+    """Nodes and seconds for the graph panel's data on a random 8-skill graph of that size."""
+    rng = np.random.default_rng(0)
+    lengths = [num_frames // 8] * 8
+    src = rng.choice(sum(lengths), num_edges, replace=False)
+    dst = (src + lengths[0] * rng.integers(1, 8, num_edges)) % sum(lengths)
+    g = make_graph(
+        tuple(f"s{i}" for i in range(8)), lengths, None, src, dst, rng.uniform(0, 5, num_edges),
+        cfg=GraphCfg(), num_buffers=rng.integers(0, 2, num_edges),
+    )  # fmt: skip
+    t0 = time.perf_counter()
+    layout = gv.node_layout(g)
+    gv.node_colours(g)
+    gv.edge_segments(g, layout, gv.edge_subsample(g, 1500))
+    return g.num_nodes, time.perf_counter() - t0
 
 
 def main() -> None:
@@ -52,6 +74,10 @@ def main() -> None:
     print(f"render frame      {render:6.2f} ms (robot + ghost + graph + panels, one atomic batch)")
     print(f"render loop       {hz:6.1f} Hz while the session ticks in real time")
     print(f"session           {ticks} ticks in total")
+    nodes, secs = graph_view_s()
+    print(
+        f"graph view        {secs * 1e3:6.1f} ms for {nodes:,} nodes (layout, colours, 1,500 edges)"
+    )
 
 
 if __name__ == "__main__":

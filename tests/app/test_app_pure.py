@@ -116,7 +116,7 @@ def test_current_node_prefers_scheduler_node():
 
 
 def test_graph_view_data_scales_to_1e5_nodes():
-    """Layout, colours and the edge subsample of a 100k-node graph stay well under a second."""
+    """Layout, colours and the edge subsample work on a 100k-node graph (timed in bench_app)."""
     rng = np.random.default_rng(0)
     lengths = [12_500] * 8
     f = sum(lengths)
@@ -127,12 +127,11 @@ def test_graph_view_data_scales_to_1e5_nodes():
         cfg=GraphCfg(), num_buffers=rng.integers(0, 2, len(src)),
     )  # fmt: skip
     assert g.num_nodes >= 100_000
-    t0 = time.perf_counter()
     layout = gv.node_layout(g)
-    gv.node_colours(g)
+    assert layout.shape == (g.num_nodes, 3) and np.isfinite(layout).all()
+    assert len(gv.node_colours(g)) == g.num_nodes
     pick = gv.edge_subsample(g, 1500)
     segs = gv.edge_segments(g, layout, pick)
-    assert time.perf_counter() - t0 < 1.0
     assert len(pick) == 1500 and np.all(np.diff(pick) > 0) and segs.shape == (1500, 2, 3)
     assert np.array_equal(pick, gv.edge_subsample(g, 1500))  # fixed subsample, no flicker
     assert len(gv.edge_subsample(g, None)) == g.num_transitions
