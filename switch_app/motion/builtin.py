@@ -14,7 +14,8 @@ goes down and comes up with the legs straight (their weight holds the seat down 
 the upper body's; with the knees up it cannot), and the knees bend or stretch one leg at
 a time, the other heel and the seat carrying the body. ``foot
 contact`` labels are geometric (lowest foot point within 1.5 cm of the floor). Building is
-deterministic; the result is cached in memory only.
+deterministic (~15 s); ``builtin_library`` keeps the result in memory and on disk
+(``library_cache``: keyed by the source that authors it, rebuilt when that changes).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import functools
 import mujoco
 import numpy as np
 
+from switch_app.motion import library_cache
 from switch_app.motion.clip import MotionClip
 from switch_app.motion.keyframes import (
     FLOOR_GROUPS,
@@ -711,11 +713,18 @@ def build_builtin_library() -> MotionLibrary:
 
 @functools.cache
 def builtin_library() -> MotionLibrary:
-    """Return the built-in library, built once per process (in memory only) and shared.
+    """Return the built-in library, loaded or built once per process and shared.
 
-    Its arrays are read-only, so no caller can change the frames every other one reads.
+    It comes from the on-disk cache (``library_cache``) where an entry for the current
+    source exists and checks out; otherwise it is built and the entry written. Its arrays
+    are read-only, so no caller can change the frames every other one reads.
     """
-    library = build_builtin_library()
+    key = library_cache.source_key("builtin")
+    folder = library_cache.cache_folder("builtin", key)
+    library = library_cache.read_cached(folder, key)
+    if library is None:
+        library = build_builtin_library()
+        library_cache.write_cached(folder, key, library)
     for clip in library.clips:
         clip.lock()
     return library
