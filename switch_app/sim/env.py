@@ -103,6 +103,13 @@ class LyingStartCfg:
     the scattered reference pose. None: scattered poses only."""
     fallen_prob: float = 0.5
     """Share of lying resets that start from a fallen state when ``fallen_states`` is set."""
+    fallen_max_tilt_gap: float | None = None
+    """Place only fallen states whose root gravity direction (unit, in the root frame) is
+    within this distance of the reference root's; a lying reset with none starts scattered.
+    The built-in get_up lies on its back only: of 64 held-out falls 18 land face down, and
+    none of those gets up (session 19), so on a supine reference such a start only waits for
+    the anchor tilt (``anchor_tilt_threshold`` 1.0) to end it. 1.0 (about 60 deg) keeps the
+    back and side landings. None: any state (as every policy up to v48 was trained)."""
     settle_steps: int = 25
     """Policy steps after a perturbed reset during which the keypoint and tilt terminations
     wait (25 = 0.5 s) while the robot drops and settles. Measured in session 4, 41 % of these
@@ -189,6 +196,8 @@ class TrackingEnv:
         fs = cfg.lying_start.fallen_states
         self.fallen = None if fs is None else load_fallen_states(paths.REPO_ROOT / fs)
         """Fallen states lying resets may start from (None when off)."""
+        self._fallen_g = None if self.fallen is None else gravity_b(self.fallen.qpos[:, 3:7])
+        """(S, 3) gravity direction in each fallen state's root frame."""
         self._out_state = np.zeros((n, cfg.decimation, self._nstate))
         self._out_sens = np.zeros((n, cfg.decimation, self.model.nsensordata))
         self._hist = np.zeros((n, cfg.obs.history, 29 + 3 + 29 + 29 + 3))
@@ -273,7 +282,15 @@ class TrackingEnv:
         if self.fallen is not None:
             fallen = lying & (self.rng.random(len(qpos)) < c.fallen_prob)
             for r in np.flatnonzero(fallen):
-                i = self.rng.integers(len(self.fallen))
+                if c.fallen_max_tilt_gap is None:
+                    i = self.rng.integers(len(self.fallen))
+                else:  # yaw-free: placing a state turns it about z only
+                    gap = np.linalg.norm(self._fallen_g - gravity_b(qpos[r : r + 1, 3:7]), axis=1)
+                    ok = np.flatnonzero(gap < c.fallen_max_tilt_gap)
+                    if len(ok) == 0:
+                        fallen[r] = False
+                        continue
+                    i = self.rng.choice(ok)
                 xy, yaw = reference_pose(qpos[r, :3], qpos[r, 3:7])
                 qpos[r], qvel[r] = place_on(self.fallen.qpos[i], self.fallen.qvel[i], xy, yaw)
         else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import zipfile
 from pathlib import Path
@@ -109,6 +110,41 @@ def test_lying_resets_start_from_fallen_states_placed_on_the_reference(tmp_path:
     )
     for q in qpos:  # every env starts from one of the three, on get_up's root
         assert np.abs(placed - q).max(axis=1).min() < 1e-6
+
+
+def test_face_down_states_are_not_placed_on_a_supine_reference(tmp_path: Path):
+    """``fallen_max_tilt_gap`` keeps the fallen states whose root lies as the reference's."""
+    env = _get_up_env(1, LyingStartCfg(), seed=0)
+    try:
+        ref = env.source.current()
+        xy, yaw = reference_pose(ref.root_pos_w[0], ref.root_quat_w[0])
+        supine = ref.root_quat_w[0].astype(np.float64)
+    finally:
+        env.close()
+    prone = quat_mul(supine, np.array([0.0, 0.0, 0.0, 1.0]))  # half a turn about the long axis
+    s = _states(4)
+    s.qpos[:, 3:7] = [supine, prone, supine, prone]
+    rel = [to_reference_frame(q, v, xy, yaw) for q, v in zip(s.qpos, s.qvel, strict=True)]
+    stored = FallenStates(np.array([r[0] for r in rel]), np.array([r[1] for r in rel]))
+    save_fallen_states(stored, tmp_path / "f.npz")
+    placed = np.array(
+        [place_on(q, v, xy, yaw)[0] for q, v in zip(stored.qpos, stored.qvel, strict=True)]
+    )
+
+    def starts(gap: float | None) -> np.ndarray:
+        """Index of the stored state each of 12 envs starts from (-1: none)."""
+        lying = LyingStartCfg(fallen_states=str(tmp_path / "f.npz"), fallen_prob=1.0)
+        env = _get_up_env(12, dataclasses.replace(lying, fallen_max_tilt_gap=gap), seed=3)
+        try:
+            qpos = env.robot_state().qpos
+        finally:
+            env.close()
+        d = np.abs(placed[None] - qpos[:, None]).max(axis=2)
+        return np.where(d.min(axis=1) < 1e-6, d.argmin(axis=1), -1)
+
+    assert set(starts(None)) == {0, 1, 2, 3}  # off: face-down states too
+    assert set(starts(1.0)) == {0, 2}  # only the supine ones
+    assert set(starts(1e-9)) == {-1}  # none close enough: every start scattered (here: clean)
 
 
 def test_a_missing_fallen_states_file_names_itself(tmp_path: Path):
