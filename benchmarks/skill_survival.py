@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from switch_app.eval.runtime import env_cfg_from_checkpoint
+from switch_app.eval.trials import landing
 from switch_app.motion.manifest import load_library
 from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable
@@ -55,9 +56,11 @@ def survival(
     fallen_states: Path | None = None,
 ) -> dict:
     """Return {skill: {completed, survived_s, to_play_s, mpbpe, mpjpe, root_low_m, fail_clip_s,
-    fail_reasons}}; ``root_low_m`` is (median, p90) of reference minus robot root height.
+    fail_reasons, by_landing}}; ``root_low_m`` is (median, p90) of reference minus robot root
+    height.
 
-    K starts per skill; ``fail_clip_s`` is where in the clip each failed start fell.
+    K starts per skill; ``fail_clip_s`` is where in the clip each failed start fell;
+    ``by_landing`` counts completed and all starts lying on the back, side or front.
 
     ``first_s`` limits the starts to a clip's first seconds; ``lying_std`` > 0 scatters the
     joints of starts that lie on the ground (``LyingStartCfg``, as in training) with a
@@ -96,6 +99,11 @@ def survival(
             cfg = replace(cfg, lying_start=lying)
         env = TrackingEnv(cfg, player)
         obs = env.reset_all()
+        start = env.robot_state()
+        # How each start lies (back / side / front, as push trials classify landings); only
+        # starts on the ground count (root under 0.3 m), e.g. those from fallen states.
+        landed = np.array([landing(q) for q in start.root_quat_w])
+        on_floor = start.root_pos_w[:, 2] < 0.3
         alive = np.ones(starts, bool)
         steps = np.zeros(starts, int)
         errs = np.zeros(starts)
@@ -127,6 +135,12 @@ def survival(
             # Where in the clip the failed starts fell (s from the clip's start), and why.
             "fail_clip_s": sorted(((begin + steps)[fell] * cfg.dt).round(2).tolist()),
             "fail_reasons": {k: v for k, v in reasons.items() if v},
+            # Lying starts by how they lie: [completed, starts].
+            "by_landing": {
+                side: [int((m & ~fell).sum()), int(m.sum())]
+                for side in ("back", "side", "front")
+                if (m := on_floor & (landed == side)).any()
+            },
         }
         env.close()
     return out
@@ -201,6 +215,9 @@ def main() -> None:
             f" {r['to_play_s']:>9.2f} {r['mpbpe']:>8.3f} {r['mpjpe']:>9.3f} {low:>11}"
             f"  {where} {why}"
         )
+        if r["by_landing"]:
+            lying = ", ".join(f"{k} {c}/{n}" for k, (c, n) in r["by_landing"].items())
+            print(f"{'':<10} lying starts completed: {lying}")
 
 
 if __name__ == "__main__":
