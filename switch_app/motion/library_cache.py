@@ -10,8 +10,9 @@ else can reach the frames.
 
 A cache entry is a library folder (``save_library``: ``library.toml`` + one npz per skill,
 written to a temporary sibling and renamed), ``graph_cache/<name>-motions-<key[:16]>/``.
-Each skill's ``origin`` records the full key and the clip's content hash, which a read
-checks: a truncated, foreign or tampered entry is reported and rebuilt, never trusted.
+Each skill's ``origin`` records the full key and the library's and the clip's content
+hashes, which a read checks: a truncated, foreign or tampered entry, or one with a skill
+dropped from its manifest, is reported and rebuilt, never trusted.
 Caches are never committed (``.gitignore``: ``graph_cache/*``).
 """
 
@@ -64,8 +65,8 @@ def cache_folder(name: str, key: str, root: Path | None = None) -> Path:
     return (paths.GRAPH_CACHE_DIR if root is None else Path(root)) / f"{name}-motions-{key[:16]}"
 
 
-def _origin(key: str, clip_hash: str) -> str:
-    return f"built in code; source key {key}; content sha256 {clip_hash}"
+def _origin(key: str, library_hash: str, clip_hash: str) -> str:
+    return f"built in code; source key {key}; library sha256 {library_hash}; skill {clip_hash}"
 
 
 def read_cached(folder: Path, key: str) -> MotionLibrary | None:
@@ -80,8 +81,9 @@ def read_cached(folder: Path, key: str) -> MotionLibrary | None:
     try:
         manifest = read_manifest(folder / MANIFEST_NAME)
         library = load_library(folder)
+        library_hash = library.content_hash()  # a skill dropped from the manifest changes it
         for entry, clip in zip(manifest.skills, library.clips, strict=True):
-            expected = _origin(key, clip.content_hash())
+            expected = _origin(key, library_hash, clip.content_hash())
             if entry.origin != expected:
                 raise MotionError(
                     f"{folder / MANIFEST_NAME}: skills.{entry.name}.origin: expected "
@@ -100,7 +102,8 @@ def write_cached(folder: Path, key: str, library: MotionLibrary) -> bool:
     caller goes on with the library it built.
     """
     folder = Path(folder)
-    origins = [_origin(key, clip.content_hash()) for clip in library.clips]
+    library_hash = library.content_hash()
+    origins = [_origin(key, library_hash, clip.content_hash()) for clip in library.clips]
     try:
         save_library(folder, library.clips, name=library.name, origins=origins, overwrite=True)
     except (MotionError, OSError) as e:

@@ -69,7 +69,16 @@ def test_a_clip_replaced_by_another_valid_one_is_detected(entry, library):
     joint_pos[10, 3] += 0.01
     tampered = dataclasses.replace(clip, joint_pos=joint_pos)
     save_clip(tampered, entry / "walk.npz")
-    with pytest.warns(LibraryCacheWarning, match=r"skills\.walk\.origin"):
+    with pytest.warns(LibraryCacheWarning, match=r"skills\.\w+\.origin: expected"):
+        assert read_cached(entry, KEY) is None
+
+
+def test_a_skill_dropped_from_the_manifest_is_detected(entry):
+    toml = entry / "library.toml"
+    text = toml.read_text()
+    head, _, rest = text.partition("\n[[skills]]\n")
+    toml.write_text(head + "\n[[skills]]\n" + rest.split("\n[[skills]]\n", 1)[1])  # no stand
+    with pytest.warns(LibraryCacheWarning, match=r"skills\.walk\.origin: expected"):
         assert read_cached(entry, KEY) is None
 
 
