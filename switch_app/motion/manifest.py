@@ -173,7 +173,7 @@ def load_skill(manifest: Manifest, index: int) -> MotionClip:
 
 
 def _load_builtin() -> MotionLibrary:
-    """Return the built-in skill library, built once per process (its IK takes ~20 s).
+    """Return the built-in skill library, loaded once per process (``builtin_library``).
 
     Imported lazily: it lives in its own module.
     """
