@@ -28,7 +28,7 @@ from switch_app.reference.frame import FrameTable
 from switch_app.scheduler.config import SchedulerCfg, make_planner_cfg
 from switch_app.scheduler.entry import EntryDecision, gather_candidates, select_entry
 from switch_app.scheduler.track import Track, Transform, align_to_pose, build_track
-from switch_app.sim.state import gravity_b
+from switch_app.sim.state import gravity_b, tilt_gap
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class EntryPlanner:
         eligible = np.abs(self.root_height - req.robot_height) <= self.max_height_gap
         gates = [eligible]
         if cfg.max_entry_tilt_gap is not None and req.robot_gravity is not None:
-            gap = np.linalg.norm(self.root_gravity - req.robot_gravity, axis=-1)
+            gap = tilt_gap(self.root_gravity, req.robot_gravity)
             gates.insert(0, eligible & (gap <= cfg.max_entry_tilt_gap))
         for mask in gates:  # tilted like the robot if any such frame is below the limit
             cands = gather_candidates(

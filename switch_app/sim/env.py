@@ -24,7 +24,7 @@ from switch_app.sim import prior as prior_terms
 from switch_app.sim.fallen import load_fallen_states, place_on, reference_pose
 from switch_app.sim.model import build_env_model
 from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
-from switch_app.sim.state import RobotState, gravity_b, to_local
+from switch_app.sim.state import RobotState, gravity_b, tilt_gap, to_local
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _LYING_TRIES = 10
@@ -105,7 +105,8 @@ class LyingStartCfg:
     """Share of lying resets that start from a fallen state when ``fallen_states`` is set."""
     fallen_max_tilt_gap: float | None = None
     """Place only fallen states whose root gravity direction (unit, in the root frame) is
-    within this distance of the reference root's; a lying reset with none starts scattered.
+    within this distance of the reference root's (``state.tilt_gap``, as the scheduler's
+    ``max_entry_tilt_gap``); a lying reset with none starts scattered.
     The built-in get_up lies on its back only: of 64 held-out falls 18 land face down, and
     none of those gets up (session 19), so on a supine reference such a start only waits for
     the anchor tilt (``anchor_tilt_threshold`` 1.0) to end it. 1.0 (about 60 deg) keeps the
@@ -277,15 +278,15 @@ class TrackingEnv:
         while ``lying_start`` is off).
         """
         c = self.cfg.lying_start
-        up_z = -gravity_b(qpos[:, 3:7])[:, 2]  # world z of the root's z axis
-        lying = up_z < c.max_up_z
+        gravity = gravity_b(qpos[:, 3:7])
+        lying = -gravity[:, 2] < c.max_up_z  # world z of the root's z axis
         if self.fallen is not None:
             fallen = lying & (self.rng.random(len(qpos)) < c.fallen_prob)
             for r in np.flatnonzero(fallen):
                 if c.fallen_max_tilt_gap is None:
                     i = self.rng.integers(len(self.fallen))
                 else:  # yaw-free: placing a state turns it about z only
-                    gap = np.linalg.norm(self._fallen_g - gravity_b(qpos[r : r + 1, 3:7]), axis=1)
+                    gap = tilt_gap(self._fallen_g, gravity[r])
                     ok = np.flatnonzero(gap < c.fallen_max_tilt_gap)
                     if len(ok) == 0:
                         fallen[r] = False
@@ -464,7 +465,7 @@ class TrackingEnv:
         k = self._anchor
         g_robot = gravity_b(robot.body_quat_w[:, k])
         g_ref = gravity_b(ref.body_quat_w[:, k].astype(np.float64))
-        return np.linalg.norm(g_robot - g_ref, axis=-1)
+        return tilt_gap(g_robot, g_ref)
 
     def tracking_errors(self, robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndarray]:
         """Per-env errors: mpbpe (root-relative, m), g_mpbpe (global, m), mpjpe (rad)."""

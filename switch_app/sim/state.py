@@ -92,3 +92,14 @@ def gravity_b(root_quat_w: np.ndarray) -> np.ndarray:
         np.array([0.0, 0.0, -1.0], dtype=root_quat_w.dtype), root_quat_w[:, 1:].shape
     )
     return quat_rotate(quat_conj(root_quat_w), g)
+
+
+def tilt_gap(g_a: np.ndarray, g_b: np.ndarray) -> np.ndarray:
+    """Return |g_a - g_b| (...,) of unit gravity directions seen in two body frames (0 to 2).
+
+    Yaw-free: 1.0 is 60 deg of tilt between the two bodies, 2.0 upside down. It gates the
+    anchor-tilt termination (``TerminationCfg.anchor_tilt_threshold``), the training's
+    fallen-state resets (``LyingStartCfg.fallen_max_tilt_gap``) and the scheduler's recovery
+    entries (``SchedulerCfg.max_entry_tilt_gap``).
+    """
+    return np.linalg.norm(g_a - g_b, axis=-1)
