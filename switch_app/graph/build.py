@@ -20,6 +20,7 @@ from scipy.spatial.distance import cdist
 from switch_app.graph.config import GraphCfg
 from switch_app.graph.features import library_features
 from switch_app.graph.skill_graph import SkillGraph, make_graph
+from switch_app.motion.kinematics import gravity_b, tilt_gap
 from switch_app.motion.library import MotionLibrary
 
 _BLOCK_ELEMENTS = 4_000_000
@@ -66,12 +67,15 @@ def cross_skill_neighbours(
     skill_offsets: np.ndarray,
     cfg: GraphCfg,
     root_height: np.ndarray | None = None,
+    root_gravity: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Find cross-skill edges: (src node (M,), dst node (M,), d (M,)) as flat frame ids.
 
     For each source frame (stride + last) of skill p and each other skill q, the
     ``cfg.neighbours_per_skill`` nearest frames of q under d, kept when d <= max_distance and,
-    given ``root_height`` (F,) in m, when the heights differ by at most max_root_height_gap.
+    given ``root_height`` (F,) in m, when the heights differ by at most max_root_height_gap
+    and, given ``root_gravity`` (F, 3) (unit, in each root frame), when the roots are tilted
+    apart by at most max_tilt_gap.
     """
     feats = np.asarray(features, np.float64)
     srcs, dsts, dists = [], [], []
@@ -88,6 +92,10 @@ def cross_skill_neighbours(
             if root_height is not None:
                 gap = np.abs(root_height[src][:, None] - root_height[qlo + j])
                 keep &= gap <= cfg.max_root_height_gap
+            if root_gravity is not None:
+                keep &= (
+                    tilt_gap(root_gravity[src][:, None], root_gravity[qlo + j]) <= cfg.max_tilt_gap
+                )
             srcs.append(np.broadcast_to(src[:, None], d.shape)[keep])
             dsts.append(qlo + j[keep])
             dists.append(d[keep])
@@ -104,7 +112,10 @@ def build_graph(library: MotionLibrary, cfg: GraphCfg | None = None, key: str = 
     offsets = np.concatenate([[0], np.cumsum(lengths)])
     height = np.concatenate([c.root_pos_w[:, 2] for c in library.clips])
     vz = np.concatenate([np.gradient(c.root_pos_w[:, 2]) * c.fps for c in library.clips])
-    src, dst, d = cross_skill_neighbours(features, offsets, cfg, root_height=height)
+    quat = np.concatenate([c.root_quat_w for c in library.clips]).astype(np.float64)
+    src, dst, d = cross_skill_neighbours(
+        features, offsets, cfg, root_height=height, root_gravity=gravity_b(quat)
+    )
     return make_graph(
         library.skill_names,
         lengths,

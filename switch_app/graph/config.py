@@ -38,6 +38,12 @@ class GraphCfg:
     ``inf`` disables the gate. The paper's d weighs 1 m of height like 1 rad of one joint, so a
     lying frame and a standing one can be "near" (d ~ 18 in the built-in library); no buffer of
     at most ``max_buffer_nodes`` steps bridges such a gap, a get-up skill must."""
+    max_tilt_gap: float = 0.6
+    """Cross-skill edges whose roots are tilted apart by more than this are dropped
+    (``|g_a - g_b|`` of the unit gravity directions in the two root frames, 0 to 2: 1.0 is 60
+    deg); ``inf`` disables the gate. d is yaw- and tilt-free, so a body lying face down and one
+    lying on its back with the same joints are near; a buffer cannot turn the body over, a
+    roll must. The built-in hops differ by at most 0.52."""
     buffer_rule: BufferRule = "skillmimic"
     """How many buffer nodes a gap d gets: ``skillmimic`` (s = 10**(-d / buffer_distance_scale),
     N = 0 if s > 0.5 else min(-floor(log10 s), max_buffer_nodes)), ``linear``

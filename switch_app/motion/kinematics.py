@@ -27,6 +27,27 @@ class ContactLabelCfg:
     """Foot speed below which a foot may be in contact, m/s (per-frame displacement * fps)."""
 
 
+def gravity_b(root_quat_w: np.ndarray) -> np.ndarray:
+    """Return the unit gravity direction (N, 3) in the root frame of wxyz quaternions (N, 4).
+
+    The world's -z seen in the body: minus the third row of the rotation matrix.
+    """
+    w, x, y, z = (root_quat_w[..., i] for i in range(4))
+    return -np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+
+
+def tilt_gap(g_a: np.ndarray, g_b: np.ndarray) -> np.ndarray:
+    """Return |g_a - g_b| (...,) of unit gravity directions seen in two body frames (0 to 2).
+
+    Yaw-free: 1.0 is 60 deg of tilt between the two bodies, 2.0 upside down. It gates the
+    skill graph's hops (``GraphCfg.max_tilt_gap``), the anchor-tilt termination
+    (``TerminationCfg.anchor_tilt_threshold``), the training's fallen-state resets
+    (``LyingStartCfg.fallen_max_tilt_gap``) and the scheduler's recovery entries
+    (``SchedulerCfg.max_entry_tilt_gap``).
+    """
+    return np.linalg.norm(g_a - g_b, axis=-1)
+
+
 def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """Reorder quaternions (..., 4) from wxyz to xyzw (scipy's order)."""
     return q[..., [1, 2, 3, 0]]

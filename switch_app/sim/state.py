@@ -6,7 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from switch_app.motion.kinematics import gravity_b, tilt_gap
 from switch_app.reference.frame import quat_conj, quat_mul, quat_rotate, yaw_of, yaw_quat
+
+__all__ = ["gravity_b", "tilt_gap"]  # re-exported: the obs, env and scheduler import them here
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,22 +87,3 @@ def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle (...,) between wxyz quaternions a and b, rad."""
     d = quat_mul(quat_conj(a), b)
     return 2.0 * np.arctan2(np.linalg.norm(d[..., 1:], axis=-1), np.abs(d[..., 0]))
-
-
-def gravity_b(root_quat_w: np.ndarray) -> np.ndarray:
-    """Return the unit gravity direction (N, 3) in the root frame."""
-    g = np.broadcast_to(
-        np.array([0.0, 0.0, -1.0], dtype=root_quat_w.dtype), root_quat_w[:, 1:].shape
-    )
-    return quat_rotate(quat_conj(root_quat_w), g)
-
-
-def tilt_gap(g_a: np.ndarray, g_b: np.ndarray) -> np.ndarray:
-    """Return |g_a - g_b| (...,) of unit gravity directions seen in two body frames (0 to 2).
-
-    Yaw-free: 1.0 is 60 deg of tilt between the two bodies, 2.0 upside down. It gates the
-    anchor-tilt termination (``TerminationCfg.anchor_tilt_threshold``), the training's
-    fallen-state resets (``LyingStartCfg.fallen_max_tilt_gap``) and the scheduler's recovery
-    entries (``SchedulerCfg.max_entry_tilt_gap``).
-    """
-    return np.linalg.norm(g_a - g_b, axis=-1)

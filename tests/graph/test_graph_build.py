@@ -142,6 +142,23 @@ def test_root_height_gate_drops_edges():
     assert build_graph(lib, GraphCfg(max_root_height_gap=0.35)).num_transitions > 0
 
 
+def test_tilt_gate_drops_hops_between_bodies_turned_over():
+    """The same frames turned over (a quarter turn about world x) are near in d, not in tilt."""
+    from switch_app.motion.kinematics import clip_from_qpos
+
+    up = make_synthetic_clip("up", frames=10)
+    turn = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # wxyz, 90 deg about x
+    w1, v1 = turn[0], turn[1:]
+    w2, v2 = up.root_quat_w[:, 0], up.root_quat_w[:, 1:]
+    quat = np.column_stack([w1 * w2 - v2 @ v1, w1 * v2 + w2[:, None] * v1 + np.cross(v1, v2)])
+    over = clip_from_qpos("over", up.fps, up.root_pos_w, quat, up.joint_pos)
+    lib = MotionLibrary("tilt", (up, over))
+    gated = build_graph(lib, GraphCfg(max_tilt_gap=0.6))
+    assert gated.num_transitions == 0
+    # sqrt(2) = 1.41 apart: a wider gate keeps them, as every hop before the gate existed.
+    assert build_graph(lib, GraphCfg(max_tilt_gap=1.5)).num_transitions > 0
+
+
 def _lowered(clip, dz):
     from switch_app.motion.kinematics import clip_from_qpos
 

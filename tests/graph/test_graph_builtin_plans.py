@@ -11,7 +11,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from switch_app.graph import compute_values, load_or_build, reconstruct_path, target_prefix
+from switch_app.graph import (
+    build_graph,
+    compute_values,
+    load_or_build,
+    reconstruct_path,
+    target_prefix,
+)
 from switch_app.graph.config import GraphCfg
 from switch_app.motion.builtin import builtin_library
 from switch_app.scheduler import SchedulerCfg
@@ -131,3 +137,9 @@ def test_without_the_velocity_cost_the_stance_hops_into_the_descent(library, tmp
     cfg = GraphCfg(hop_vz_weight=0.0)
     hops = _first_hop_root(library, cfg, "kungfu", KUNGFU_STILL, "get_up", tmp_path)
     assert max(abs(u[1] - v[1]) for u, v in hops) > 0.3, hops
+
+
+def test_no_built_in_hop_is_dropped_by_the_default_tilt_gate(library):
+    """The gate only removes hops that turn a body over; the built-in ones tilt 0.52 at most."""
+    ungated = build_graph(library, GraphCfg(max_tilt_gap=np.inf))
+    assert build_graph(library).num_transitions == ungated.num_transitions
