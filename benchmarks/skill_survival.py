@@ -54,6 +54,7 @@ def survival(
     lying_std: float = 0.0,
     anchor_tilt: float | None = 1.0,
     fallen_states: Path | None = None,
+    fallen_max_tilt_gap: float | None = None,
 ) -> dict:
     """Return {skill: {completed, survived_s, to_play_s, mpbpe, mpjpe, root_low_m, fail_clip_s,
     fail_reasons, by_landing}}; ``root_low_m`` is (median, p90) of reference minus robot root
@@ -67,7 +68,9 @@ def survival(
     fixed seed, so the same starts are drawn for every policy. ``anchor_tilt`` is the
     torso-tilt failure of training (``TerminationCfg.anchor_tilt_threshold``): without it a
     robot that sits while its reference lies (or the reverse) counts as tracking.
-    ``fallen_states`` starts every lying start from one of the file's states instead.
+    ``fallen_states`` starts every lying start from one of the file's states instead, with
+    ``fallen_max_tilt_gap`` only from those tilted like the start's reference (training's
+    ``LyingStartCfg.fallen_max_tilt_gap``: face-down states on a face-down skill).
     """
     lib = load_library(lib_name)
     table = FrameTable(lib)
@@ -95,7 +98,12 @@ def survival(
         if lying_std > 0:  # the training preset's perturbation, with this joint spread
             cfg = replace(cfg, lying_start=replace(TRAIN_LYING, joint_std=lying_std))
         if fallen_states is not None:
-            lying = replace(TRAIN_LYING, fallen_states=str(fallen_states.resolve()), fallen_prob=1)
+            lying = replace(
+                TRAIN_LYING,
+                fallen_states=str(fallen_states.resolve()),
+                fallen_prob=1,
+                fallen_max_tilt_gap=fallen_max_tilt_gap,
+            )
             cfg = replace(cfg, lying_start=lying)
         env = TrackingEnv(cfg, player)
         obs = env.reset_all()
@@ -171,6 +179,11 @@ def main() -> None:
         "--fallen-states", type=Path, help="start lying starts from this `switch fallen` file"
     )
     ap.add_argument(
+        "--fallen-max-tilt-gap",
+        type=float,
+        help="with --fallen-states: only states tilted like the start's reference (|g - g_ref|)",
+    )
+    ap.add_argument(
         "--weight-noise",
         type=float,
         default=0.0,
@@ -195,7 +208,16 @@ def main() -> None:
     skills = tuple(x for x in a.skills.split(",") if x)
     tilt = a.anchor_tilt if a.anchor_tilt > 0 else None
     res = survival(
-        a.motions, policy, config, a.starts, skills, a.first_s, a.lying_std, tilt, a.fallen_states
+        a.motions,
+        policy,
+        config,
+        a.starts,
+        skills,
+        a.first_s,
+        a.lying_std,
+        tilt,
+        a.fallen_states,
+        a.fallen_max_tilt_gap,
     )
     if a.json:
         print(json.dumps(res, indent=2))
