@@ -55,6 +55,7 @@ def survival(
     anchor_tilt: float | None = 1.0,
     fallen_states: Path | None = None,
     fallen_max_tilt_gap: float | None = None,
+    align_long_axis: bool = False,
 ) -> dict:
     """Return {skill: {completed, survived_s, to_play_s, mpbpe, mpjpe, root_low_m, fail_clip_s,
     fail_reasons, by_landing}}; ``root_low_m`` is (median, p90) of reference minus robot root
@@ -70,7 +71,8 @@ def survival(
     robot that sits while its reference lies (or the reverse) counts as tracking.
     ``fallen_states`` starts every lying start from one of the file's states instead, with
     ``fallen_max_tilt_gap`` only from those tilted like the start's reference (training's
-    ``LyingStartCfg.fallen_max_tilt_gap``: face-down states on a face-down skill).
+    ``LyingStartCfg.fallen_max_tilt_gap``: face-down states on a face-down skill), and with
+    ``align_long_axis`` turned along the reference's long axis (``LyingStartCfg``).
     """
     lib = load_library(lib_name)
     table = FrameTable(lib)
@@ -103,6 +105,7 @@ def survival(
                 fallen_states=str(fallen_states.resolve()),
                 fallen_prob=1,
                 fallen_max_tilt_gap=fallen_max_tilt_gap,
+                align_long_axis=align_long_axis,
             )
             cfg = replace(cfg, lying_start=lying)
         env = TrackingEnv(cfg, player)
@@ -184,6 +187,11 @@ def main() -> None:
         help="with --fallen-states: only states tilted like the start's reference (|g - g_ref|)",
     )
     ap.add_argument(
+        "--align-long-axis",
+        action="store_true",
+        help="with --fallen-states: turn each state along the reference's long axis",
+    )
+    ap.add_argument(
         "--weight-noise",
         type=float,
         default=0.0,
@@ -218,6 +226,7 @@ def main() -> None:
         tilt,
         a.fallen_states,
         a.fallen_max_tilt_gap,
+        a.align_long_axis,
     )
     if a.json:
         print(json.dumps(res, indent=2))

@@ -21,7 +21,7 @@ from switch_app.robot import g1
 from switch_app.robot.symmetry import mirror_for
 from switch_app.sim import observations as obs_terms
 from switch_app.sim import prior as prior_terms
-from switch_app.sim.fallen import load_fallen_states, place_on, reference_pose
+from switch_app.sim.fallen import load_fallen_states, long_axis_yaw, place_on, reference_pose
 from switch_app.sim.model import build_env_model
 from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
 from switch_app.sim.state import RobotState, gravity_b, tilt_gap, to_local
@@ -111,6 +111,13 @@ class LyingStartCfg:
     none of those gets up (session 19), so on a supine reference such a start only waits for
     the anchor tilt (``anchor_tilt_threshold`` 1.0) to end it. 1.0 (about 60 deg) keeps the
     back and side landings. None: any state (as every policy up to v48 was trained)."""
+    align_long_axis: bool = False
+    """Turn each placed fallen state about z so that its long axis (root z on the floor) lies
+    along the reference's, instead of placing it by the reference's heading alone. The states
+    were stored against get_up's supine frames, whose heading lies along their long axis; a
+    face-down reference's heading does not (roll_over's heads -162 deg from its long axis), so
+    without this the states lay reversed on it and ended at the keypoint check after the
+    settle (v54: 35-45 falls per minute of roll_over). False: as every policy up to v55."""
     settle_steps: int = 25
     """Policy steps after a perturbed reset during which the keypoint and tilt terminations
     wait (25 = 0.5 s) while the robot drops and settles. Measured in session 4, 41 % of these
@@ -293,6 +300,9 @@ class TrackingEnv:
                         continue
                     i = self.rng.choice(ok)
                 xy, yaw = reference_pose(qpos[r, :3], qpos[r, 3:7])
+                if c.align_long_axis:  # the stored state's long axis onto the reference's
+                    q, _ = place_on(self.fallen.qpos[i], self.fallen.qvel[i], xy, yaw)
+                    yaw += long_axis_yaw(qpos[r, 3:7]) - long_axis_yaw(q[3:7])
                 qpos[r], qvel[r] = place_on(self.fallen.qpos[i], self.fallen.qvel[i], xy, yaw)
         else:
             fallen = np.zeros_like(lying)

@@ -17,6 +17,7 @@ from switch_app.sim.fallen import (
     FallenStates,
     FallenStatesError,
     load_fallen_states,
+    long_axis_yaw,
     place_on,
     reference_pose,
     save_fallen_states,
@@ -145,6 +146,39 @@ def test_face_down_states_are_not_placed_on_a_supine_reference(tmp_path: Path):
     assert set(starts(None)) == {0, 1, 2, 3}  # off: face-down states too
     assert set(starts(1.0)) == {0, 2}  # only the supine ones
     assert set(starts(1e-9)) == {-1}  # none close enough: every start scattered (here: clean)
+
+
+def test_aligned_fallen_states_lie_along_the_reference(tmp_path: Path):
+    """``align_long_axis`` turns a placed state so its long axis is the reference's."""
+    env = _get_up_env(1, LyingStartCfg(), seed=0)
+    try:
+        ref = env.source.current()
+        xy, yaw = reference_pose(ref.root_pos_w[0], ref.root_quat_w[0])
+        ref_axis = long_axis_yaw(ref.root_quat_w[0])
+    finally:
+        env.close()
+    s = _states(1)
+    s.qpos[0, 3:7] = ref.root_quat_w[0]
+    q, v = to_reference_frame(s.qpos[0], s.qvel[0], xy, yaw)
+    turned = quat_mul(yaw_quat(np.array(1.2)), q[3:7])  # stored lying across, 69 deg off
+    stored = FallenStates(np.array([[*q[:3], *turned, *q[7:]]]), np.array([v]))
+    save_fallen_states(stored, tmp_path / "f.npz")
+
+    def placed_axis(align: bool) -> float:
+        lying = LyingStartCfg(
+            fallen_states=str(tmp_path / "f.npz"), fallen_prob=1.0, align_long_axis=align
+        )
+        env = _get_up_env(1, lying, seed=0)
+        try:
+            return long_axis_yaw(env.robot_state().qpos[0, 3:7])
+        finally:
+            env.close()
+
+    def off(a: float) -> float:
+        return abs((a - ref_axis + np.pi) % (2 * np.pi) - np.pi)
+
+    assert off(placed_axis(False)) == pytest.approx(1.2, abs=0.05)
+    assert off(placed_axis(True)) < 1e-6
 
 
 def test_a_missing_fallen_states_file_names_itself(tmp_path: Path):
