@@ -48,6 +48,17 @@ def tilt_gap(g_a: np.ndarray, g_b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(g_a - g_b, axis=-1)
 
 
+def long_axis_yaw(root_quat_w: np.ndarray) -> float:
+    """Yaw of a lying body's long axis (the root's z axis projected on the floor), rad.
+
+    A lying root's heading (the yaw of its x axis) is ill-conditioned: face down or on the
+    back that axis points nearly straight down or up, and a few degrees of pitch turn its
+    floor projection around (roll_over's face-down frames head -162 deg, get_up's 0).
+    """
+    w, x, y, z = (float(v) for v in root_quat_w)
+    return float(np.arctan2(2 * (y * z - w * x), 2 * (x * z + w * y)))  # x, y of R @ (0, 0, 1)
+
+
 def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """Reorder quaternions (..., 4) from wxyz to xyzw (scipy's order)."""
     return q[..., [1, 2, 3, 0]]

@@ -15,13 +15,14 @@ import numpy as np
 from mujoco import rollout
 
 from switch_app import paths
+from switch_app.motion.kinematics import long_axis_yaw
 from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_mul, quat_rotate
 from switch_app.reference.source import ReferenceSource
 from switch_app.robot import g1
 from switch_app.robot.symmetry import mirror_for
 from switch_app.sim import observations as obs_terms
 from switch_app.sim import prior as prior_terms
-from switch_app.sim.fallen import load_fallen_states, long_axis_yaw, place_on, reference_pose
+from switch_app.sim.fallen import load_fallen_states, place_on, reference_pose
 from switch_app.sim.model import build_env_model
 from switch_app.sim.rewards import RewardCfg, RewardContext, compute_rewards
 from switch_app.sim.state import RobotState, gravity_b, tilt_gap, to_local
@@ -300,9 +301,8 @@ class TrackingEnv:
                         continue
                     i = self.rng.choice(ok)
                 xy, yaw = reference_pose(qpos[r, :3], qpos[r, 3:7])
-                if c.align_long_axis:  # the stored state's long axis onto the reference's
-                    q, _ = place_on(self.fallen.qpos[i], self.fallen.qvel[i], xy, yaw)
-                    yaw += long_axis_yaw(qpos[r, 3:7]) - long_axis_yaw(q[3:7])
+                if c.align_long_axis:  # placing turns by yaw: the state's long axis onto the ref's
+                    yaw = long_axis_yaw(qpos[r, 3:7]) - long_axis_yaw(self.fallen.qpos[i, 3:7])
                 qpos[r], qvel[r] = place_on(self.fallen.qpos[i], self.fallen.qvel[i], xy, yaw)
         else:
             fallen = np.zeros_like(lying)

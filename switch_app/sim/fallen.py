@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from switch_app.atomic import array_checksum, atomic_write
-from switch_app.reference.frame import quat_mul, quat_rotate, yaw_of, yaw_quat
+from switch_app.reference.frame import quat_mul, yaw_of, yaw_quat
 
 FORMAT_VERSION = 2
 """Bump when the arrays, their frame or the checksum change (2: ``atomic.array_checksum``)."""
@@ -82,18 +82,6 @@ def _planar(qpos, qvel, yaw: float, after: np.ndarray, before: np.ndarray):
 def reference_pose(root_pos_w: np.ndarray, root_quat_w: np.ndarray) -> tuple[np.ndarray, float]:
     """Return (xy (2,), heading) of a reference root: what the states are placed by."""
     return np.asarray(root_pos_w[:2], np.float64), float(yaw_of(np.asarray(root_quat_w, float)))
-
-
-def long_axis_yaw(root_quat_w: np.ndarray) -> float:
-    """Yaw of a lying body's long axis (the root's z axis projected on the floor), rad.
-
-    A lying root's heading (the yaw of its x axis) is ill-conditioned: face down or on the
-    back that axis points nearly straight down or up, and a few degrees of pitch turn its
-    floor projection around (roll_over's face-down frames head -162 deg, get_up's 0).
-    """
-    q = np.asarray(root_quat_w, np.float64)
-    z = quat_rotate(q, np.array([0.0, 0.0, 1.0]))
-    return float(np.arctan2(z[1], z[0]))
 
 
 def _checksum(qpos: np.ndarray, qvel: np.ndarray) -> str:

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 from test_lying_start import _get_up_env
 
+from switch_app.motion.kinematics import long_axis_yaw
 from switch_app.reference.frame import quat_mul, yaw_of, yaw_quat
 from switch_app.sim.env import LyingStartCfg
 from switch_app.sim.fallen import (
     FallenStates,
     FallenStatesError,
     load_fallen_states,
-    long_axis_yaw,
     place_on,
     reference_pose,
     save_fallen_states,
