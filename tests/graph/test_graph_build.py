@@ -14,6 +14,7 @@ from switch_app.graph.build import nearest_in_skill, source_frames
 from switch_app.graph.costs import hop_edge_costs
 from switch_app.graph.skill_graph import EDGE_BUFFER, EDGE_CONSECUTIVE, EDGE_HOP
 from switch_app.motion.library import MotionLibrary
+from switch_app.reference.frame import quat_mul
 
 
 def test_skillmimic_buffer_rule_known_gaps():
@@ -148,9 +149,7 @@ def test_tilt_gate_drops_hops_between_bodies_turned_over():
 
     up = make_synthetic_clip("up", frames=10)
     turn = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # wxyz, 90 deg about x
-    w1, v1 = turn[0], turn[1:]
-    w2, v2 = up.root_quat_w[:, 0], up.root_quat_w[:, 1:]
-    quat = np.column_stack([w1 * w2 - v2 @ v1, w1 * v2 + w2[:, None] * v1 + np.cross(v1, v2)])
+    quat = quat_mul(np.broadcast_to(turn, up.root_quat_w.shape), up.root_quat_w)
     over = clip_from_qpos("over", up.fps, up.root_pos_w, quat, up.joint_pos)
     lib = MotionLibrary("tilt", (up, over))
     gated = build_graph(lib, GraphCfg(max_tilt_gap=0.6))
