@@ -51,7 +51,7 @@ class AppConfig:
     """Policy checkpoint (.pt), a run folder with checkpoint.pt, a run name under policies/, or
     'none'. Without one the robot runs PD + balance prior on the reference (zero residual)."""
     motions: str = "builtin"
-    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
     host: str = "127.0.0.1"
     """Interface to bind; use 0.0.0.0 to expose the app on the network (explicitly)."""
     port: int = 8080

@@ -62,7 +62,7 @@ class EvalConfig:
     """Checkpoint file or run folder (its checkpoint.pt); repeat to compare; 'none' = no
     network (zero residual: PD + balance prior). Empty: 'none'."""
     motions: str = "builtin"
-    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
     levels: str = "easy,medium,hard"
     """Comma-separated levels: easy = 1 skill switch, medium = 2, hard = 3."""
     trials: int = 50

@@ -37,7 +37,7 @@ class FallenConfig:
     out: Path = Path("robots/g1/fallen_states.npz")
     """Where to write the states (npz, written atomically)."""
     motions: str = "builtin"
-    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
     collect: FallenCollectCfg = field(default_factory=FallenCollectCfg)
     """Count, push force and timing, start skills, seed."""
     json: bool = False

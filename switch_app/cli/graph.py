@@ -44,7 +44,7 @@ class BuildConfig:
     """Build a library's skill graph (or load it from graph_cache/) and print its size."""
 
     motions: Motions = "builtin"
-    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
     graph: GraphCfg = GraphCfg()
     """Graph construction settings (part of the cache key)."""
     cache_dir: Path = paths.GRAPH_CACHE_DIR
@@ -64,7 +64,7 @@ class PlanConfig:
     to: str
     """Commanded skill; the target set is its first --planner-cfg.target-fraction of frames."""
     motions: Motions = "builtin"
-    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
     planner: Literal["graph", "nn"] = "graph"
     """Planner: global Graph-Search or local Nearest-Neighbour."""
     planner_cfg: PlannerCfg = PlannerCfg()
@@ -87,7 +87,7 @@ class PlotConfig:
     out: Path
     """PNG file to write."""
     motions: Motions = "builtin"
-    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
     from_: Annotated[str | None, tyro.conf.arg(name="from", metavar="SKILL:FRAME")] = None
     """Start of a path to highlight (needs --to)."""
     to: str | None = None

@@ -37,7 +37,7 @@ class ListConfig:
     """List the skills of a library: frames, duration, fps and tags."""
 
     lib: Annotated[tyro.conf.Positional[str], tyro.conf.arg(metavar="LIB")]
-    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
     json: bool = False
     """Print JSON instead of a table."""
 

@@ -62,7 +62,7 @@ class TrainCommandConfig:
     out: Path
     """Run folder, e.g. policies/NAME: checkpoint.pt (shipped), train_state.pt (resume), logs."""
     motions: str = "builtin"
-    """'builtin', a library folder (with library.toml) or a library.toml file."""
+    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
     preset: PresetName | None = None
     """Ablation preset: base, base_sg, base_sg_b or switch (None: train.ablation, = switch)."""
     steps: int | None = None

@@ -16,6 +16,9 @@ a time, the other heel and the seat carrying the body. ``foot
 contact`` labels are geometric (lowest foot point within 1.5 cm of the floor). Building is
 deterministic (~15 s); ``builtin_library`` keeps the result in memory and on disk
 (``library_cache``: keyed by the source that authors it, rebuilt when that changes).
+
+``builtin-roll`` is the same seven and an eighth, ``roll_over``: from lying face down onto
+get_up's first frame, recorded from the G1 under PD in MuJoCo (``motion.roll_over``).
 """
 
 from __future__ import annotations
@@ -38,10 +41,16 @@ from switch_app.motion.keyframes import (
     standing_channels,
 )
 from switch_app.motion.library import MotionLibrary
+from switch_app.motion.roll_over import roll_over
 from switch_app.robot import g1
 
 FPS = 50.0
 SKILL_NAMES = ("stand", "walk", "kick", "kungfu", "dance", "lie_down", "get_up")
+"""The skills of ``builtin``, the library the shipped policy runs on."""
+BUILTIN_SKILLS = {"builtin": SKILL_NAMES, "builtin-roll": (*SKILL_NAMES, "roll_over")}
+"""Skills of each built-in library. ``builtin-roll`` adds ``roll_over`` (face down onto the
+back, ``motion.roll_over``); it becomes ``builtin`` once a policy trained on it ships (the
+runtime refuses a library whose skill names differ from the policy's)."""
 """Built-in skills in library order."""
 
 # -- standing ----------------------------------------------------------------------------
@@ -703,27 +712,39 @@ def get_up(lying: MotionClip | None = None) -> MotionClip:
 _STANDING_SKILLS = {"stand": stand, "walk": walk, "kick": kick, "kungfu": kungfu, "dance": dance}
 
 
-def build_builtin_library() -> MotionLibrary:
-    """Build the seven built-in skills from their keyframes (deterministic, a few seconds)."""
-    clips = {name: make() for name, make in _STANDING_SKILLS.items()}
+def build_builtin_library(name: str = "builtin") -> MotionLibrary:
+    """Build the built-in library ``name`` (deterministic, a few seconds).
+
+    ``builtin``: the seven skills from their keyframes; ``builtin-roll``: the same seven and
+    ``roll_over``, recorded in MuJoCo after them.
+    """
+    if name not in BUILTIN_SKILLS:
+        raise KeyError(f"no built-in library {name!r}; expected one of {sorted(BUILTIN_SKILLS)}")
+    clips = {n: make() for n, make in _STANDING_SKILLS.items()}
     clips["lie_down"] = lie_down()
     clips["get_up"] = get_up(clips["lie_down"])
-    return MotionLibrary("builtin", tuple(clips[n] for n in SKILL_NAMES))
+    if "roll_over" in BUILTIN_SKILLS[name]:
+        clips["roll_over"] = roll_over(clips["get_up"])
+    return MotionLibrary(name, tuple(clips[n] for n in BUILTIN_SKILLS[name]))
 
 
-@functools.cache
-def builtin_library() -> MotionLibrary:
-    """Return the built-in library, loaded or built once per process and shared.
+def builtin_library(name: str = "builtin") -> MotionLibrary:
+    """Return a built-in library, loaded or built once per process and shared.
 
     It comes from the on-disk cache (``library_cache``) where an entry for the current
     source exists and checks out; otherwise it is built and the entry written. Its arrays
     are read-only, so no caller can change the frames every other one reads.
     """
-    key = library_cache.source_key("builtin")
-    folder = library_cache.cache_folder("builtin", key)
+    return _shared_library(name)  # one cache key per library, however it is called
+
+
+@functools.cache
+def _shared_library(name: str) -> MotionLibrary:
+    key = library_cache.source_key(name)
+    folder = library_cache.cache_folder(name, key)
     library = library_cache.read_cached(folder, key)
     if library is None:
-        library = build_builtin_library()
+        library = build_builtin_library(name)
         library_cache.write_cached(folder, key, library)
     for clip in library.clips:
         clip.lock()

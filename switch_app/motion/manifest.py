@@ -36,6 +36,8 @@ from switch_app.motion.library import MotionLibrary
 
 MANIFEST_NAME = "library.toml"
 BUILTIN = "builtin"
+BUILTIN_NAMES = (BUILTIN, "builtin-roll")
+"""Libraries built in code (``motion.builtin.BUILTIN_SKILLS``), loaded by name."""
 _TOP_KEYS = {"name", "skills"}
 _SKILL_KEYS = {"name", "source", "start", "stop", "fps", "tags", "clamp", "origin"}
 _FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
@@ -172,16 +174,16 @@ def load_skill(manifest: Manifest, index: int) -> MotionClip:
     return result.clip
 
 
-def _load_builtin() -> MotionLibrary:
-    """Return the built-in skill library, loaded once per process (``builtin_library``).
+def _load_builtin(name: str = BUILTIN) -> MotionLibrary:
+    """Return a built-in skill library, loaded once per process (``builtin_library``).
 
     Imported lazily: it lives in its own module.
     """
     try:
         from switch_app.motion.builtin import builtin_library
     except ImportError as e:
-        raise MotionError(f"library 'builtin': not available ({e})") from e
-    return builtin_library()
+        raise MotionError(f"library {name!r}: not available ({e})") from e
+    return builtin_library(name)
 
 
 def manifest_path(path: Path) -> Path:
@@ -192,15 +194,16 @@ def manifest_path(path: Path) -> Path:
     if path.suffix == ".toml":
         return path
     raise MotionError(
-        f"{path}: not a motion library; expected '{BUILTIN}', a folder with a {MANIFEST_NAME} "
+        f"{path}: not a motion library; expected one of {', '.join(BUILTIN_NAMES)}, a folder "
+        f"with a {MANIFEST_NAME} "
         f"or a .toml manifest"
     )
 
 
 def load_library(path_or_name: str | Path) -> MotionLibrary:
-    """Load ``"builtin"``, a library folder or a manifest file as a MotionLibrary."""
-    if str(path_or_name) == BUILTIN:
-        return _load_builtin()
+    """Load a built-in library by name (``BUILTIN_NAMES``), a library folder or a manifest."""
+    if str(path_or_name) in BUILTIN_NAMES:
+        return _load_builtin(str(path_or_name))
     path = manifest_path(Path(path_or_name))
     if not path.is_file():
         raise MotionError(f"{path}: manifest not found; create it with `switch motions import`")

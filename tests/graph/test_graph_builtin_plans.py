@@ -143,3 +143,30 @@ def test_no_built_in_hop_is_dropped_by_the_default_tilt_gate(library):
     """The gate only removes hops that turn a body over; the built-in ones tilt 0.52 at most."""
     ungated = build_graph(library, GraphCfg(max_tilt_gap=np.inf))
     assert build_graph(library).num_transitions == ungated.num_transitions
+
+
+def test_the_tilt_gate_drops_only_hops_that_turn_the_body_over():
+    """On ``builtin-roll`` the gate keeps roll_over's face-down frames apart from get_up's
+    supine ones (near in d, which is tilt-free), and drops nothing else."""
+    from switch_app.motion.kinematics import gravity_b, tilt_gap
+    from switch_app.motion.manifest import load_library
+
+    library = load_library("builtin-roll")
+    g = gravity_b(np.concatenate([c.root_quat_w for c in library.clips]))
+    ungated = build_graph(library, GraphCfg(max_tilt_gap=np.inf))
+    gated = build_graph(library)
+
+    def tilts(graph):
+        return tilt_gap(g[graph.trans_src], g[graph.trans_dst])
+
+    assert tilts(ungated).max() > 1.0  # without the gate, a hop turns the body over
+    assert tilts(gated).max() <= GraphCfg().max_tilt_gap
+    dropped = ungated.num_transitions - gated.num_transitions
+    assert dropped == int((tilts(ungated) > GraphCfg().max_tilt_gap).sum()) > 0
+    # From lying face down the plan to get_up rolls over first: no hop turns the body.
+    table = compute_values(gated, target_prefix(gated, "get_up", SchedulerCfg().tau))
+    path = reconstruct_path(gated, table, gated.frame_node("roll_over", 0))
+    assert path.reached
+    first = path.segments[0]
+    assert gated.frame_skill[first.first_node] == gated.skill_index("roll_over")
+    assert g[gated.reference_frame(first.last_node), 0] < -0.9  # left on the back

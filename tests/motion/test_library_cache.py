@@ -114,14 +114,14 @@ def test_an_unwritable_cache_warns_and_goes_on(tmp_path, library):
 def test_builtin_library_builds_once_then_reads_the_cache(tmp_path, monkeypatch, library):
     builds = []
 
-    def fake_build() -> MotionLibrary:
+    def fake_build(name: str) -> MotionLibrary:
         builds.append(1)
         return library
 
     monkeypatch.setattr(paths, "GRAPH_CACHE_DIR", tmp_path)
     monkeypatch.setattr(builtin, "build_builtin_library", fake_build)
-    first = builtin.builtin_library.__wrapped__()  # past the per-process memo
-    second = builtin.builtin_library.__wrapped__()
+    first = builtin._shared_library.__wrapped__("builtin")  # past the per-process memo
+    second = builtin._shared_library.__wrapped__("builtin")
     assert len(builds) == 1
     assert [p.name for p in tmp_path.iterdir()] == [
         cache_folder("builtin", source_key("builtin")).name

@@ -94,13 +94,13 @@ def test_duplicate_skill_names(lib_dir):
 def test_not_a_library(tmp_path):
     with pytest.raises(MotionError, match="manifest not found"):
         manifest.load_library(tmp_path)
-    with pytest.raises(MotionError, match="not a motion library; expected 'builtin'"):
+    with pytest.raises(MotionError, match="not a motion library; expected one of builtin, "):
         manifest.load_library(tmp_path / "walk.csv")
 
 
 def test_builtin_is_imported_lazily(monkeypatch, synthetic_clip):
     fake = types.ModuleType("switch_app.motion.builtin")
-    fake.builtin_library = lambda: MotionLibrary("builtin", (synthetic_clip,))
+    fake.builtin_library = lambda name: MotionLibrary(name, (synthetic_clip,))
     monkeypatch.setitem(sys.modules, "switch_app.motion.builtin", fake)
     assert manifest.load_library("builtin").skill_names == ("synthetic",)
 
