@@ -295,6 +295,9 @@ def _replace_folder(new: Path, folder: Path) -> None:
     try:
         os.replace(new, folder)
     except BaseException:
-        os.replace(old, folder)
+        if folder.exists():  # another writer's folder took the place meanwhile: keep it
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(old, folder)
         raise
     shutil.rmtree(old, ignore_errors=True)

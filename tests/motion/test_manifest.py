@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -131,3 +133,23 @@ def test_save_library_rejects_unsafe_names(tmp_path, synthetic_clip):
         manifest.save_library(tmp_path / "lib", [bad])
     assert list(tmp_path.iterdir()) == []
     assert manifest.safe_skill_name("G1 Take/102.bvh") == "G1_Take_102.bvh"
+
+
+def test_a_writer_that_loses_a_race_leaves_no_old_folder(tmp_path, synthetic_clip, monkeypatch):
+    """Two writers replacing one folder: the one whose rename fails keeps the other's folder
+    and removes the copy it moved aside (it was left as ``.<name>.old.<pid>``)."""
+    folder = tmp_path / "lib"
+    manifest.save_library(folder, [synthetic_clip])
+    real_replace = os.replace
+
+    def racing_replace(src, dst):
+        if Path(dst) == folder and ".tmp" in Path(src).name:  # the other writer lands first
+            manifest.shutil.copytree(tmp_path / f".lib.old.{os.getpid()}", folder)
+            raise OSError(39, "Directory not empty")
+        real_replace(src, dst)
+
+    monkeypatch.setattr(manifest.os, "replace", racing_replace)
+    with pytest.raises(OSError, match="not empty"):
+        manifest.save_library(folder, [synthetic_clip], overwrite=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lib"]
+    assert manifest.load_library(folder).skill_names == ("synthetic",)
