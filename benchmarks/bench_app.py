@@ -8,18 +8,16 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_app.py [--policy policies/defau
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 from switch_app.app import graph_view as gv
 from switch_app.app.logging import RerunCfg, RerunLogger
 from switch_app.app.server import App, ServerCfg
 from switch_app.app.session import Session
 from switch_app.eval.runtime import Runtime, SwitchSkill
-from switch_app.graph import GraphCfg, make_graph
 from switch_app.motion.builtin import builtin_library
 
 
@@ -32,14 +30,10 @@ def ms_per_call(fn, n: int) -> float:
 
 def graph_view_s(num_frames: int = 100_000, num_edges: int = 40_000) -> tuple[int, float]:
     """Nodes and seconds for the graph panel's data on a random 8-skill graph of that size."""
-    rng = np.random.default_rng(0)
-    lengths = [num_frames // 8] * 8
-    src = rng.choice(sum(lengths), num_edges, replace=False)
-    dst = (src + lengths[0] * rng.integers(1, 8, num_edges)) % sum(lengths)
-    g = make_graph(
-        tuple(f"s{i}" for i in range(8)), lengths, None, src, dst, rng.uniform(0, 5, num_edges),
-        cfg=GraphCfg(), num_buffers=rng.integers(0, 2, num_edges),
-    )  # fmt: skip
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    from conftest import make_large_graph  # the graph tests/app's scale test checks
+
+    g = make_large_graph(num_frames, num_edges)
     t0 = time.perf_counter()
     layout = gv.node_layout(g)
     gv.node_colours(g)

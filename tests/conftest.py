@@ -57,6 +57,24 @@ def make_synthetic_env(num_envs: int, frames: int = 100):
     return TrackingEnv(EnvCfg(num_envs=num_envs), player)
 
 
+def make_large_graph(num_frames: int = 100_000, num_edges: int = 40_000, num_skills: int = 8):
+    """A random graph of that size (seeded): hops between skills, half of them with a buffer.
+
+    For the graph view's scale test and ``benchmarks/bench_app.py``, which times it.
+    """
+    from switch_app.graph import GraphCfg, make_graph
+
+    rng = np.random.default_rng(0)
+    length = num_frames // num_skills
+    total = length * num_skills
+    src = rng.choice(total, num_edges, replace=False)
+    dst = (src + length * rng.integers(1, num_skills, num_edges)) % total
+    return make_graph(
+        tuple(f"s{i}" for i in range(num_skills)), [length] * num_skills, None, src, dst,
+        rng.uniform(0, 5, num_edges), cfg=GraphCfg(), num_buffers=rng.integers(0, 2, num_edges),
+    )  # fmt: skip
+
+
 @pytest.fixture
 def synthetic_clip() -> MotionClip:
     return make_synthetic_clip()

@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from conftest import make_large_graph
 
 from switch_app.app import graph_view as gv
 from switch_app.app.headless import parse_script
@@ -117,15 +118,7 @@ def test_current_node_prefers_scheduler_node():
 
 def test_graph_view_data_scales_to_1e5_nodes():
     """Layout, colours and the edge subsample work on a 100k-node graph (timed in bench_app)."""
-    rng = np.random.default_rng(0)
-    lengths = [12_500] * 8
-    f = sum(lengths)
-    src = rng.choice(f, 40_000, replace=False)
-    dst = (src + 12_500 * rng.integers(1, 8, len(src))) % f
-    g = make_graph(
-        tuple(f"s{i}" for i in range(8)), lengths, None, src, dst, rng.uniform(0, 5, len(src)),
-        cfg=GraphCfg(), num_buffers=rng.integers(0, 2, len(src)),
-    )  # fmt: skip
+    g = make_large_graph(100_000, 40_000)
     assert g.num_nodes >= 100_000
     layout = gv.node_layout(g)
     assert layout.shape == (g.num_nodes, 3) and np.isfinite(layout).all()
