@@ -37,7 +37,7 @@ from switch_app.eval.runtime import Runtime, RuntimeCfg, SetPlanner
 from switch_app.graph.config import GraphCfg
 from switch_app.motion.clip import MotionError
 from switch_app.motion.library import MotionLibrary
-from switch_app.motion.manifest import load_library
+from switch_app.motion.manifest import BUILTIN, load_library
 from switch_app.policy.policy import Policy, PolicyError
 
 NO_POLICY = "none"
@@ -50,8 +50,9 @@ class AppConfig:
     policy: str | None = None
     """Policy checkpoint (.pt), a run folder with checkpoint.pt, a run name under policies/, or
     'none'. Without one the robot runs PD + balance prior on the reference (zero residual)."""
-    motions: str = "builtin"
-    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
+    motions: str | None = None
+    """'builtin', 'builtin-roll' (with roll_over), a library folder or a library.toml file.
+    None: the built-in library the policy was trained on ('builtin' without a policy)."""
     host: str = "127.0.0.1"
     """Interface to bind; use 0.0.0.0 to expose the app on the network (explicitly)."""
     port: int = 8080
@@ -103,12 +104,17 @@ def resolve_policy(text: str | None) -> Path | None:
     return path
 
 
-def load_policy_checked(path: Path | None) -> None:
-    """Fail fast, naming the file, when a checkpoint cannot be read as a Switch policy."""
+def load_policy_checked(path: Path | None, motions: str | None = None) -> str:
+    """Fail fast, naming the file, when a checkpoint cannot be read as a Switch policy.
+
+    Returns the motions to run: ``motions``, or the built-in library the policy was trained
+    on where it is None.
+    """
     if path is None:
-        return
+        return motions or BUILTIN
     try:
-        Policy.load(path)
+        policy = Policy.load(path)
+        return motions or policy.trained_motions()
     except PolicyError as e:
         raise SystemExit(f"switch-app: error: {e}") from None
 
@@ -146,9 +152,9 @@ def make_logger(cfg: AppConfig) -> RerunLogger | None:
 def run_app(cfg: AppConfig) -> dict | None:
     """Run the web app until Ctrl-C, or the headless script; return the headless report."""
     ckpt = resolve_policy(cfg.policy)  # cheap checks first: a typo fails before the slow load
-    load_policy_checked(ckpt)
+    motions = load_policy_checked(ckpt, cfg.motions)
     try:
-        library = load_library(cfg.motions)
+        library = load_library(motions)
         script = parse_script(cfg.script, library.skill_names) if cfg.headless else []
     except (MotionError, ValueError) as e:
         raise SystemExit(f"switch-app: error: {e}") from None

@@ -47,7 +47,8 @@ from switch_app.eval.report import (
 from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_tasks, with_series
 from switch_app.graph.config import GraphCfg
 from switch_app.motion.library import MotionLibrary
-from switch_app.motion.manifest import load_library
+from switch_app.motion.manifest import BUILTIN, load_library
+from switch_app.policy.policy import Policy, PolicyError
 from switch_app.scheduler.config import SchedulerCfg
 
 NO_POLICY = "none"
@@ -61,8 +62,9 @@ class EvalConfig:
     policy: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
     """Checkpoint file or run folder (its checkpoint.pt); repeat to compare; 'none' = no
     network (zero residual: PD + balance prior). Empty: 'none'."""
-    motions: str = "builtin"
-    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
+    motions: str | None = None
+    """'builtin', 'builtin-roll' (with roll_over), a library folder or a library.toml file.
+    None: the built-in library the policies were trained on ('builtin' for 'none')."""
     levels: str = "easy,medium,hard"
     """Comma-separated levels: easy = 1 skill switch, medium = 2, hard = 3."""
     trials: int = 50
@@ -118,15 +120,32 @@ def resolve_policy(text: str) -> PolicySpec:
     return PolicySpec(label, str(path))
 
 
+def eval_motions(cfg: EvalConfig, specs: list[PolicySpec]) -> str:
+    """Return --motions, or the one built-in library every policy given was trained on."""
+    if cfg.motions is not None:
+        return cfg.motions
+    try:
+        names = {Policy.load(Path(s.checkpoint)).trained_motions() for s in specs if s.checkpoint}
+    except PolicyError as e:
+        raise SystemExit(f"switch eval: error: {e}") from None
+    if len(names) > 1:
+        raise SystemExit(
+            f"switch eval: error: the policies were trained on different libraries "
+            f"{sorted(names)}; name one with --motions"
+        )
+    return names.pop() if names else BUILTIN
+
+
 def resolve_policies(cfg: EvalConfig) -> list[PolicySpec]:
     """Return one PolicySpec per --policy (unique labels), 'none' when there is none."""
     specs = [resolve_policy(p) for p in (cfg.policy or (NO_POLICY,))]
+    motions = eval_motions(cfg, specs)
     seen: dict[str, int] = {}
     out = []
     for s in specs:
         n = seen[s.label] = seen.get(s.label, 0) + 1
         label = s.label if n == 1 else f"{s.label}#{n}"
-        out.append(dataclasses.replace(s, label=label, motions=cfg.motions))
+        out.append(dataclasses.replace(s, label=label, motions=motions))
     return out
 
 
@@ -203,7 +222,7 @@ def write_outputs(out: Path, cfg: EvalConfig, rows, results, report: dict) -> No
 def run_eval(cfg: EvalConfig) -> dict:
     """Run the evaluation, print the table (or JSON), write --out; return the report dict."""
     specs = resolve_policies(cfg)
-    library = load_library(cfg.motions)
+    library = load_library(specs[0].motions)
     try:
         plans = make_eval_plans(cfg, skill_lengths(cfg, library))
     except ValueError as e:
@@ -217,7 +236,7 @@ def run_eval(cfg: EvalConfig) -> dict:
         "trials": cfg.trials,
         "levels": cfg.levels,
         "push_force": cfg.push_force,
-        "motions": cfg.motions,
+        "motions": specs[0].motions,
         # Which frames the trials tracked: a re-authored built-in library keeps its name.
         "library_hash": library.content_hash(),
         "policies": [dataclasses.asdict(s) for s in specs],

@@ -24,6 +24,7 @@ from tqdm import tqdm
 from switch_app.eval.fallen import FallenCollectCfg, collect_fallen_states
 from switch_app.eval.trials import landing
 from switch_app.motion.manifest import load_library
+from switch_app.policy.policy import Policy, PolicyError
 from switch_app.sim.fallen import save_fallen_states
 
 
@@ -36,8 +37,9 @@ class FallenConfig:
     and tries each get-up (a failed get-up's next recovery entry is kept too)."""
     out: Path = Path("robots/g1/fallen_states.npz")
     """Where to write the states (npz, written atomically)."""
-    motions: str = "builtin"
-    """'builtin' (or 'builtin-roll', with roll_over), a library folder or a library.toml file."""
+    motions: str | None = None
+    """'builtin', 'builtin-roll' (with roll_over), a library folder or a library.toml file.
+    None: the built-in library the policy was trained on."""
     collect: FallenCollectCfg = field(default_factory=FallenCollectCfg)
     """Count, push force and timing, start skills, seed."""
     json: bool = False
@@ -58,7 +60,11 @@ def run_fallen(cfg: FallenConfig) -> dict:
     from switch_app.eval.runtime import Runtime
 
     ckpt = _checkpoint(cfg.policy)
-    runtime = Runtime.from_checkpoint(ckpt, load_library(cfg.motions))
+    try:
+        motions = cfg.motions or Policy.load(ckpt).trained_motions()
+    except PolicyError as e:
+        raise SystemExit(f"switch fallen: error: {e}") from None
+    runtime = Runtime.from_checkpoint(ckpt, load_library(motions))
     bar = tqdm(total=cfg.collect.count, unit="state", disable=not cfg.progress_bar)
     try:
         states = collect_fallen_states(runtime, cfg.collect, progress=bar.update)
@@ -67,7 +73,7 @@ def run_fallen(cfg: FallenConfig) -> dict:
     finally:
         bar.close()
         runtime.close()
-    states = replace(states, meta={**states.meta, "policy": str(ckpt), "motions": cfg.motions})
+    states = replace(states, meta={**states.meta, "policy": str(ckpt), "motions": motions})
     save_fallen_states(states, cfg.out)
     landed = Counter(landing(q) for q in states.qpos[:, 3:7])  # as push-recovery reports it
     summary = {

@@ -17,6 +17,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from switch_app.motion.manifest import BUILTIN, BUILTIN_NAMES
+
 _EPS = 1e-2  # rsl_rl EmpiricalNormalization default eps
 
 
@@ -87,6 +89,21 @@ class Policy:
         meta["iteration"] = int(ckpt.get("iteration", -1))
         meta["env_steps"] = int(ckpt.get("env_steps", -1))
         return cls(actor, meta, path)
+
+    def trained_motions(self) -> str:
+        """Name the built-in library this policy was trained on, to run it on by default.
+
+        ``library_name`` from the metadata when it is a built-in library (``BUILTIN_NAMES``);
+        ``builtin`` for a policy written before the name was recorded. A policy trained on a
+        library folder raises PolicyError: the folder must be named (``--motions``).
+        """
+        name = self.metadata.get("library_name", BUILTIN)
+        if name not in BUILTIN_NAMES:
+            raise PolicyError(
+                f"{self.source}: trained on the library '{name}', which is not built in; "
+                f"pass its folder with --motions"
+            )
+        return name
 
     @torch.inference_mode()
     def act(self, obs: np.ndarray) -> np.ndarray:

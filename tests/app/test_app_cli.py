@@ -36,3 +36,14 @@ def test_corrupt_policy_names_the_file(tmp_path):
 def test_bad_script_fails_before_the_runtime():
     with pytest.raises(SystemExit, match="script command 'fly'"):
         run_app(AppConfig(headless=True, script="0:fly", log=False))
+
+
+def test_the_policys_own_built_in_library_is_the_default():
+    from switch_app.cli.app import load_policy_checked
+
+    assert load_policy_checked(None) == "builtin"
+    assert load_policy_checked(resolve_policy("default")) == "builtin"  # v29: seven skills
+    assert load_policy_checked(resolve_policy("default"), "lib") == "lib"
+    # learning_check was trained on a synthetic library folder: it has to be named.
+    with pytest.raises(SystemExit, match="'stand_walk', which is not built in"):
+        run_app(AppConfig(policy="learning_check", headless=True, log=False))

@@ -111,6 +111,24 @@ def test_eval_policy_arguments(tmp_path):
         resolve_policies(EvalConfig(policy=(str(tmp_path / "missing.pt"),)))
 
 
+def test_eval_runs_policies_on_the_built_in_library_they_were_trained_on(tmp_path):
+    import torch
+
+    default = "policies/default/checkpoint.pt"
+    ckpt = torch.load(default, weights_only=True)
+    ckpt["metadata"]["library_name"] = "builtin-roll"
+    torch.save(ckpt, tmp_path / "roll.pt")
+    assert {s.motions for s in resolve_policies(EvalConfig(policy=(default, "none")))} == {
+        "builtin"
+    }
+    roll = resolve_policies(EvalConfig(policy=(str(tmp_path / "roll.pt"),)))
+    assert roll[0].motions == "builtin-roll"
+    named = EvalConfig(policy=(str(tmp_path / "roll.pt"),), motions="builtin")
+    assert resolve_policies(named)[0].motions == "builtin"  # --motions wins
+    with pytest.raises(SystemExit, match="different libraries.*--motions"):
+        resolve_policies(EvalConfig(policy=(default, str(tmp_path / "roll.pt"))))
+
+
 def test_eval_recorded_metrics_match_the_envs_own_errors(runtime):
     from switch_app.eval import metrics
     from switch_app.eval.trials import Recorder

@@ -57,3 +57,22 @@ def test_bad_files_are_refused(tmp_path):
     torch.save({"weights": torch.zeros(1)}, tmp_path / "foreign.pt")
     with pytest.raises(PolicyError, match="not a Switch policy"):
         Policy.load(tmp_path / "foreign.pt")
+
+
+@pytest.mark.parametrize(
+    ("library_name", "want"),
+    [(None, "builtin"), ("builtin", "builtin"), ("builtin-roll", "builtin-roll"), ("lafan", None)],
+)
+def test_trained_motions_names_the_built_in_library(tmp_path, library_name, want):
+    """The library a policy runs on by default: the built-in one it was trained on."""
+    _fake_checkpoint(tmp_path / "p.pt")
+    ckpt = torch.load(tmp_path / "p.pt", weights_only=True)
+    if library_name is not None:
+        ckpt["metadata"]["library_name"] = library_name
+    torch.save(ckpt, tmp_path / "p.pt")
+    pol = Policy.load(tmp_path / "p.pt")
+    if want is None:
+        with pytest.raises(PolicyError, match="'lafan', which is not built in.*--motions"):
+            pol.trained_motions()
+    else:
+        assert pol.trained_motions() == want
