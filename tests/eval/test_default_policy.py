@@ -14,11 +14,20 @@ import pytest
 from switch_app import paths
 from switch_app.eval.levels import TrialPlan
 from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_task
-from switch_app.motion.builtin import builtin_library
+from switch_app.motion.manifest import load_library
+from switch_app.policy.policy import Policy
 
 DEFAULT = paths.POLICIES_DIR / "default" / "checkpoint.pt"
 
 pytestmark = pytest.mark.skipif(not DEFAULT.is_file(), reason=f"{DEFAULT} is not there")
+
+MOTIONS = Policy.load(DEFAULT).trained_motions() if DEFAULT.is_file() else "builtin"
+"""The built-in library the shipped policy was trained on, which ``switch-app`` runs it on."""
+SPEC = PolicySpec("default", str(DEFAULT), MOTIONS)
+
+
+def library():
+    return load_library(MOTIONS)
 
 HELD = ("stand", "kungfu", "kick", "lie_down")
 """Skills the shipped policy (v29 at 3.70 M, session 10; v14 before it) switches into from
@@ -29,11 +38,11 @@ e-stopped three times)."""
 
 @pytest.mark.parametrize("skill", HELD)
 def test_default_policy_switches_from_stand_and_plays_the_skill_through(skill):
-    clip_s = builtin_library()[skill].duration
+    clip_s = library()[skill].duration
     start = "walk" if skill == "stand" else "stand"
     plan = TrialPlan("easy", 0, start, 0, (skill,))
     cfg = TrialCfg(settle_s=0.5, timeout_s=3.0, hold_s=clip_s + 0.5, series_trials=0)
-    result = run_task(TrialTask(PolicySpec("default", str(DEFAULT)), plan, cfg))
+    result = run_task(TrialTask(SPEC, plan, cfg))
     assert result.success, (result.failed_at, result.marks)
     assert result.falls == 0 and result.estops == 0
     assert result.duration > clip_s  # the whole clip was played, not just reached
@@ -42,9 +51,9 @@ def test_default_policy_switches_from_stand_and_plays_the_skill_through(skill):
 def test_default_policy_gets_up_from_lying_and_stands():
     """get_up from its first (lying) frame, commanded to stand: the whole get-up, then stand."""
     plan = TrialPlan("easy", 0, "get_up", 0, ("stand",))
-    clip_s = builtin_library()["get_up"].duration
+    clip_s = library()["get_up"].duration
     cfg = TrialCfg(settle_s=0.5, timeout_s=clip_s + 2.0, hold_s=2.0, series_trials=0)
-    result = run_task(TrialTask(PolicySpec("default", str(DEFAULT)), plan, cfg))
+    result = run_task(TrialTask(SPEC, plan, cfg))
     assert result.success, (result.failed_at, result.marks)  # stand reached, nothing failed
     assert result.estops == 0
     # A robot lagging its reference in the rise counts as fallen; then it must have stood up
