@@ -29,6 +29,7 @@ SPEC = PolicySpec("default", str(DEFAULT), MOTIONS)
 def library():
     return load_library(MOTIONS)
 
+
 HELD = ("stand", "kungfu", "kick", "lie_down")
 """Skills the shipped policy (v29 at 3.70 M, session 10; v14 before it) switches into from
 stand live and plays to their end without a fall or an e-stop. walk and dance do too (13 s

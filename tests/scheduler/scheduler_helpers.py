@@ -16,16 +16,16 @@ from switch_app.scheduler import OnlineScheduler, SchedulerCfg
 
 
 @functools.cache
-def builtin_setup():
-    """Return (graph, table, featurizer) of the built-in library, built once per process."""
-    lib = builtin_library()
+def builtin_setup(name: str = "builtin"):
+    """Return (graph, table, featurizer) of a built-in library, built once per process."""
+    lib = builtin_library(name)
     graph = build_graph(lib, GraphCfg())
     return graph, FrameTable(lib), StateFeaturizer(g1.load_model(), graph.cfg)
 
 
-def make_scheduler(**cfg) -> OnlineScheduler:
-    """Return a fresh scheduler on the built-in graph with SchedulerCfg overrides."""
-    graph, table, feat = builtin_setup()
+def make_scheduler(motions: str = "builtin", **cfg) -> OnlineScheduler:
+    """Return a fresh scheduler on a built-in library's graph with SchedulerCfg overrides."""
+    graph, table, feat = builtin_setup(motions)
     return OnlineScheduler(graph, table, feat, SchedulerCfg(**cfg))
 
 

@@ -17,7 +17,7 @@ from scheduler_helpers import (
 from scipy.spatial.transform import Rotation
 
 from switch_app.graph.planners import target_prefix
-from switch_app.motion.kinematics import wxyz_to_xyzw, xyzw_to_wxyz
+from switch_app.motion.kinematics import gravity_b, tilt_gap, wxyz_to_xyzw, xyzw_to_wxyz
 from switch_app.reference.frame import quat_rotate
 from switch_app.scheduler import SchedulerCfg
 
@@ -182,6 +182,30 @@ def test_recovery_lays_the_reference_along_a_robot_on_its_side_or_front(roll):
         angles[len(headings)] = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     assert angles[1] > 60.0  # the plain heading: the reference lies across the robot
     assert angles[4] < 10.0
+
+
+@pytest.mark.parametrize("motions", ["builtin", "builtin-roll"])
+def test_a_robot_face_down_rolls_over_where_the_library_can(motions):
+    """Face down, the recovery enters roll_over on ``builtin-roll`` (and plans on through
+    get_up); on ``builtin`` it has only get_up, lying on its back, to enter."""
+    s = make_scheduler(motions)
+    c = Clock(s)
+    c.run(2)
+    s.command("walk")
+    c.run(40)
+    qpos, qvel = frame_state(*LYING, yaw=0.5, xy=(1.0, 2.0), still=True)
+    q = Rotation.from_quat(wxyz_to_xyzw(qpos[3:7])) * Rotation.from_rotvec([0, 0, np.pi])
+    qpos[3:7] = xyzw_to_wxyz(q.as_quat())  # turned over about the long axis: face down
+    _run_until(c, "recovery_started", 200, (qpos, qvel))
+    entered = s.snapshot()["current"]["skill"]
+    ref = np.asarray(s.current().root_quat_w[0], np.float64)
+    tilt = float(tilt_gap(gravity_b(ref), gravity_b(qpos[3:7])))
+    if motions == "builtin":  # the reference lies on its back, the robot on its front
+        assert entered != "roll_over" and tilt > 1.5
+        return
+    assert entered == "roll_over" and tilt < SchedulerCfg().max_entry_tilt_gap
+    skills = [seg[0] for seg in s.snapshot()["path"]["segments"]]
+    assert skills.index("get_up") > skills.index("roll_over")
 
 
 def _tilt_deg(quat_wxyz) -> float:
