@@ -46,10 +46,16 @@ SMOOTHING = 3.0
 """Gaussian sigma of the recording's smoothing, frames."""
 BLEND_S = 1.0
 """Duration of the closing blend onto get_up's first frame, s."""
+HOLD_S = 1.5
+"""Time the body lies still, arms down, before it props itself up, s. A robot damped after a
+face-down fall is nearest (in the graph's distance) to this pose; without the hold the
+scheduler entered it at the prop's first frame, the reference moved on at once and the robot,
+not yet following, was e-stopped 12-16 times per front landing (session 21)."""
 ARMS_DOWN = {"left_shoulder_roll": 0.2, "right_shoulder_roll": -0.2, "left_elbow": 0.3}
 """The lying pose's arm change: arms along the body, elbows nearly straight."""
 ROLL_OVER_KEYS: tuple[tuple[float, dict[str, float]], ...] = (
     (1.0, {**ARMS_DOWN, "right_elbow": 0.3}),
+    (HOLD_S, {}),  # lie still: where the scheduler enters a damped robot that lies face down
     # Prop the right side: right knee drawn up under the hip, right hand under the shoulder.
     (1.5, {"right_hip_pitch": -1.2, "right_knee": 1.6, "right_hip_roll": -0.3,
            "right_shoulder_pitch": -0.8, "right_shoulder_roll": -0.6, "right_elbow": 0.8}),
