@@ -140,6 +140,13 @@ class SchedulerCfg:
     was e-stopped again, 5-15 times per failed level trial (session 9). The gate gives way
     when no frame passes it below the entry limit: the library has no frame lying on a side
     or the front, and without the fallback such a robot would stay damped. None: off."""
+    recovery_rewind_still: float = 0.0
+    """Recovery entries that land in a still stretch of the reference (every joint within
+    this many rad of the entry frame's, the root within 2 cm) move back to the stretch's first
+    frame, so a damped robot gets the whole hold to lay its limbs out. The planner breaks ties
+    between near-identical still frames by the shorter path, which is the last one: after 500
+    N pushes it entered roll_over's 1.5 s hold at its last frames, the prop began at once and
+    the robot was e-stopped 12-16 times per face-down landing (session 21). 0: off."""
     max_events: int = 1000
     """Events kept between two ``drain_events`` calls (oldest dropped)."""
 
@@ -150,6 +157,8 @@ class SchedulerCfg:
             raise ValueError("need 0 < tau <= 1, k >= 1 and lambda_cost >= 0")
         if self.drift_lag_s < 0:
             raise ValueError(f"need drift_lag_s >= 0 (got {self.drift_lag_s})")
+        if self.recovery_rewind_still < 0:
+            raise ValueError(f"need recovery_rewind_still >= 0 (got {self.recovery_rewind_still})")
         if self.end_margin < 0 or self.diverge_ticks < 1 or self.track_check_every < 1:
             raise ValueError("need end_margin >= 0, diverge_ticks >= 1, track_check_every >= 1")
 

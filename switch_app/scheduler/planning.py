@@ -7,6 +7,7 @@ into a :class:`PlanResult`; the scheduler keeps all the mutable state.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -137,12 +138,37 @@ class EntryPlanner:
         if first is not None:
             plan, target, two_stage = first, self.recovery_target, True
         c = float(dec.candidates.distance[dec.candidates.nodes == plan.entry][0])
+        if req.trigger == "recovery" and cfg.recovery_rewind_still > 0:
+            plan = self._rewind_still(plan)
         if plan.entry == req.current:  # keep following: same frame, same world placement
             start, c = req.current_transform, 0.0
         else:  # a new entry is placed on the robot's measured root
             start = align_to_pose(self.table, plan.entry, req.robot_xy, req.robot_yaw)
         track = self._layout(plan, target, start, c)
         return PlanResult(dec, track, two_stage, 1e3 * (time.perf_counter() - t0))
+
+    def _rewind_still(self, plan: Plan) -> Plan:
+        """Move an entry back to the first frame of the still stretch it lies in (if any).
+
+        The entry distance ``c`` of the chosen frame is kept: the frames it moves over are
+        within ``recovery_rewind_still`` rad and 2 cm of it.
+        """
+        first = plan.path.segments[0]
+        if first.kind != "skill" or first.first_node != plan.entry:
+            return plan
+        t, e = self.table, int(plan.entry)
+        lo = int(t.skill_start[t.skill_of[e]])
+        joints, root = t.joint_pos, t.root_pos_w
+        start = e
+        while start > lo and (
+            np.abs(joints[start - 1] - joints[e]).max() <= self.cfg.recovery_rewind_still
+            and np.linalg.norm(root[start - 1] - root[e]) <= 0.02
+        ):
+            start -= 1
+        if start == e:
+            return plan
+        segments = (Segment("skill", start, first.last_node), *plan.path.segments[1:])
+        return Plan(start, dataclasses.replace(plan.path, segments=segments))
 
     def _first_stage(self, plan: Plan, req: PlanRequest, dec: EntryDecision) -> Plan | None:
         """NN only: when T_cmd is out of reach but T_rec is not, return the plan to T_rec.

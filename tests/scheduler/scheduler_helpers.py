@@ -48,10 +48,15 @@ def cmd_target(skill: str, tau: float = SchedulerCfg().tau) -> str:
 
 
 def frame_state(
-    skill: str, frame: int, yaw: float = 0.0, xy=(0.0, 0.0), still: bool = False
+    skill: str,
+    frame: int,
+    yaw: float = 0.0,
+    xy=(0.0, 0.0),
+    still: bool = False,
+    motions: str = "builtin",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Return the robot state of a library frame, moved by yaw / xy (velocities 0 if still)."""
-    graph, table, _ = builtin_setup()
+    graph, table, _ = builtin_setup(motions)
     ref = table.gather(np.array([graph.frame_node(skill, frame)]))
     qpos, qvel = state_of(apply_planar(ref, np.array([yaw]), np.array([xy], np.float64)))
     return qpos, np.zeros_like(qvel) if still else qvel

@@ -249,3 +249,24 @@ def test_recovery_of_a_robot_tipped_back_enters_a_lying_frame(gate):
     else:
         assert tilt > 60.0, entry
         assert entry["distance"] < s.cfg.recovery_max_entry
+
+
+@pytest.mark.parametrize("rewind", [0.0, 0.05])
+def test_recovery_can_enter_a_still_stretch_at_its_start(rewind):
+    """A robot lying face down and damped matches roll_over's 1.5 s hold, all of whose frames
+    are near-identical; the planner takes the last (shortest path), ``recovery_rewind_still``
+    its first, so the robot gets the hold."""
+    s = make_scheduler("builtin-roll", recovery_rewind_still=rewind)
+    clip = builtin_setup("builtin-roll")[1].library["roll_over"]
+    hold = np.flatnonzero(np.abs(clip.joint_pos - clip.joint_pos[100]).max(axis=1) < 0.05)
+    c = Clock(s)
+    c.run(2)
+    qpos, qvel = frame_state("roll_over", 100, 0.5, (1.0, 2.0), True, "builtin-roll")
+    qpos[7:] += 0.02  # a damped robot lies near, not on, the reference
+    _run_until(c, "recovery_started", 300, (qpos, qvel))
+    entered = s.snapshot()["current"]
+    assert entered["skill"] == "roll_over"
+    if rewind == 0.0:
+        assert entered["frame"] > hold[0] + 25  # late in the hold: half of it is gone
+    else:
+        assert entered["frame"] <= hold[0] + 3  # the hold's start (the cursor may have moved)
