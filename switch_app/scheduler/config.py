@@ -140,6 +140,14 @@ class SchedulerCfg:
     was e-stopped again, 5-15 times per failed level trial (session 9). The gate gives way
     when no frame passes it below the entry limit: the library has no frame lying on a side
     or the front, and without the fallback such a robot would stay damped. None: off."""
+    recovery_still_joint_vel: float | None = None
+    """Recovery entry gate: only frames whose every joint moves slower than this (rad/s) for
+    0.5 s are eligible, as the robot itself is at rest when a recovery starts (stationary
+    e-stop exit).
+    A robot damped face down is nearest to roll_over's prop (frames 128-200, d 25), enters
+    there, cannot follow a reference already under way and is e-stopped again, 12-16 times
+    per face-down landing (session 21). Falls back to every frame when no still one is under
+    the entry limit. None: off."""
     recovery_rewind_still: float = 0.0
     """Recovery entries that land in a still stretch of the reference (every joint within
     this many rad of the entry frame's, the root within 2 cm) move back to the stretch's first

@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import minimum_filter1d
 
 from switch_app.graph.costs import num_buffer_nodes
 from switch_app.graph.planners import (
@@ -114,6 +115,13 @@ class EntryPlanner:
         self.max_height_gap = graph.cfg.max_root_height_gap
         """Entries whose root height differs more from the robot's are not eligible (m)."""
         self.root_gravity = gravity_b(table.root_quat_w.astype(np.float64))  # (F, 3)
+        v = cfg.recovery_still_joint_vel
+        self.still = None
+        """(F,) frames at rest for 0.5 s around them, the only recovery entries while one is
+        in reach (None: no gate); a key's end, where the motion only turns, is not one."""
+        if v is not None:
+            slow = (np.abs(table.joint_vel).max(axis=1) < v).astype(np.uint8)
+            self.still = minimum_filter1d(slow, size=25).astype(bool)
 
     def plan(self, req: PlanRequest) -> PlanResult:
         """Run the entry check and, unless it defers, the planner; lay out the track."""
@@ -123,6 +131,8 @@ class EntryPlanner:
         if cfg.max_entry_tilt_gap is not None and req.robot_gravity is not None:
             gap = tilt_gap(self.root_gravity, req.robot_gravity)
             gates.insert(0, eligible & (gap <= cfg.max_entry_tilt_gap))
+        if req.trigger == "recovery" and self.still is not None:
+            gates = [g & self.still for g in gates] + gates  # at rest like the robot, if any
         for mask in gates:  # tilted like the robot if any such frame is below the limit
             cands = gather_candidates(
                 self.index, req.x, cfg.k, req.current, req.target, mask, self.weights

@@ -270,3 +270,22 @@ def test_recovery_can_enter_a_still_stretch_at_its_start(rewind):
         assert entered["frame"] > hold[0] + 25  # late in the hold: half of it is gone
     else:
         assert entered["frame"] <= hold[0] + 3  # the hold's start (the cursor may have moved)
+
+
+@pytest.mark.parametrize("gate", [None, 0.3])
+def test_recovery_can_be_kept_to_frames_at_rest(gate):
+    """A robot at rest in roll_over's prop pose: without the gate the recovery enters the prop,
+    a reference already under way; with ``recovery_still_joint_vel`` a frame at rest."""
+    s = make_scheduler("builtin-roll", recovery_still_joint_vel=gate)
+    clip = builtin_setup("builtin-roll")[1].library["roll_over"]
+    speed = np.abs(clip.joint_vel).max(axis=1)
+    c = Clock(s)
+    c.run(2)
+    qpos, qvel = frame_state("roll_over", 190, 0.5, (1.0, 2.0), True, "builtin-roll")
+    _run_until(c, "recovery_started", 300, (qpos, qvel))
+    path = s.snapshot()["path"]["segments"][0]
+    entry = path[1]
+    if gate is None:
+        assert abs(entry - 190) < 20 and speed[entry - 12 : entry + 13].max() > 0.3
+    else:
+        assert speed[max(entry - 12, 0) : entry + 13].max() < gate
