@@ -90,6 +90,13 @@ class SchedulerCfg:
     """After a buffer chain (or an entry gap) of distance d, the thresholds A and B are raised
     by d, decaying linearly to 0 over this many steps (0.5 s at 50 fps): the tracker needs
     time to close a planned gap."""
+    recovery_settle_steps: int = 25
+    """``settle_steps`` for a recovery's entry gap: a damped robot lying still closes a gap of
+    d 25 (typical after a fall) slower than a standing one closes a buffer's. With 25 a
+    robot entered into roll_over's 1.5 s hold face down, limbs under it, was still 16-25 away
+    when the allowance ran out, and the drift replan, limited to B, e-stopped it again
+    (``no_entry``) within 0.2 s, 12-16 times per face-down landing (session 21); 75 lets the
+    gap close over the hold."""
     sim_joint_vel_weight: float = 0.1
     """Weight of the joint-velocity term in the scheduler's distance: the tracking sim (drift
     replan, divergence e-stop) and the entry check (attach below A, no entry at or above B).

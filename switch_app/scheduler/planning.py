@@ -154,7 +154,8 @@ class EntryPlanner:
             start, c = req.current_transform, 0.0
         else:  # a new entry is placed on the robot's measured root
             start = align_to_pose(self.table, plan.entry, req.robot_xy, req.robot_yaw)
-        track = self._layout(plan, target, start, c)
+        settle = cfg.recovery_settle_steps if req.trigger == "recovery" else cfg.settle_steps
+        track = self._layout(plan, target, start, c, settle=settle)
         return PlanResult(dec, track, two_stage, 1e3 * (time.perf_counter() - t0))
 
     def _rewind_still(self, plan: Plan) -> Plan:
@@ -198,14 +199,21 @@ class EntryPlanner:
         return first if first.path.reached else None
 
     def _layout(
-        self, plan: Plan, target: TargetSet, start: Transform, c: float, reach: int | None = None
+        self,
+        plan: Plan,
+        target: TargetSet,
+        start: Transform,
+        c: float,
+        reach: int | None = None,
+        settle: int | None = None,
     ) -> Track:
         g = self.graph
         end = "loop" if int(g.frame_skill[target.nodes[0]]) in self.loop else "hold"
         nb = int(num_buffer_nodes(np.array([c]), g.cfg)[0])
         return build_track(
-            g, self.table, plan, target, start, c, nb, end, self.cfg.settle_steps, reach
-        )
+            g, self.table, plan, target, start, c, nb, end,
+            self.cfg.settle_steps if settle is None else settle, reach,
+        )  # fmt: skip
 
     def start_track(self, skill: str, tau: float, start: Transform, frame: int = 0) -> Track:
         """Return the track that starts at ``skill``'s ``frame`` (reset), placed at ``start``.

@@ -289,3 +289,17 @@ def test_recovery_can_be_kept_to_frames_at_rest(gate):
         assert abs(entry - 190) < 20 and speed[entry - 12 : entry + 13].max() > 0.3
     else:
         assert speed[max(entry - 12, 0) : entry + 13].max() < gate
+
+
+@pytest.mark.parametrize("settle", [25, 75])
+def test_a_recovery_entry_gap_is_allowed_for_recovery_settle_steps(settle):
+    """The entry gap raises A and B by its d, decaying to 0 over ``recovery_settle_steps``."""
+    c = Clock(make_scheduler(recovery_settle_steps=settle))
+    c.run(2)
+    qpos, qvel = frame_state(*LYING, yaw=0.5, xy=(1.0, 2.0), still=True)
+    qpos[7:] += 0.3  # a gap to close (d about 11)
+    _run_until(c, "recovery_started", 200, (qpos, qvel))
+    allowance = np.asarray(c.sched.player.track.allowance)
+    raised = np.flatnonzero(allowance > 0)
+    assert allowance[0] > 0 and raised[-1] - raised[0] + 1 >= settle - 1
+    assert raised[-1] < settle + 40  # then the plain thresholds again
