@@ -46,12 +46,11 @@ from switch_app.robot import g1
 
 FPS = 50.0
 SKILL_NAMES = ("stand", "walk", "kick", "kungfu", "dance", "lie_down", "get_up")
-"""The skills of ``builtin``, the library the shipped policy runs on."""
+"""The skills of ``builtin`` in library order, the library the shipped policy runs on."""
 BUILTIN_SKILLS = {"builtin": SKILL_NAMES, "builtin-roll": (*SKILL_NAMES, "roll_over")}
 """Skills of each built-in library. ``builtin-roll`` adds ``roll_over`` (face down onto the
 back, ``motion.roll_over``); it becomes ``builtin`` once a policy trained on it ships (the
 runtime refuses a library whose skill names differ from the policy's)."""
-"""Built-in skills in library order."""
 
 # -- standing ----------------------------------------------------------------------------
 FOOT_CENTRE = np.array([0.032, 0.0])
