@@ -147,6 +147,16 @@ class SchedulerCfg:
     was e-stopped again, 5-15 times per failed level trial (session 9). The gate gives way
     when no frame passes it below the entry limit: the library has no frame lying on a side
     or the front, and without the fallback such a robot would stay damped. None: off."""
+    recovery_B: float | None = None
+    """Divergence e-stop threshold while recovering (from a recovery's entry until the
+    commanded skill is reached); None: ``B``. A face-down roll strays further from its
+    reference than a get-up does: with B 20 for everything, v62 rolled and got up from 3 of 4
+    face-down landings (seed 7; 1 of 7 with 14), but lying robots then attached to standing
+    frames and the back landings fell to 8 of 20 (session 21)."""
+    recovery_B_skills: tuple[str, ...] = ()
+    """Skills whose reference frames ``recovery_B`` applies in (empty: all). With 24 in every
+    skill the back landings' get-ups fell from 13 of 19 to 8 (seed 7): a failing get_up is
+    better stopped and entered again."""
     recovery_still_joint_vel: float | None = None
     """Recovery entry gate: only frames whose every joint moves slower than this (rad/s) for
     0.5 s are eligible, as the robot itself is at rest when a recovery starts (stationary
@@ -172,6 +182,8 @@ class SchedulerCfg:
             raise ValueError("need 0 < tau <= 1, k >= 1 and lambda_cost >= 0")
         if self.drift_lag_s < 0:
             raise ValueError(f"need drift_lag_s >= 0 (got {self.drift_lag_s})")
+        if self.recovery_B is not None and self.recovery_B <= self.A:
+            raise ValueError(f"need recovery_B > A (got {self.recovery_B}, A={self.A})")
         if self.recovery_rewind_still < 0:
             raise ValueError(f"need recovery_rewind_still >= 0 (got {self.recovery_rewind_still})")
         if self.end_margin < 0 or self.diverge_ticks < 1 or self.track_check_every < 1:

@@ -211,7 +211,15 @@ class OnlineScheduler:
 
     def _diverging(self) -> bool:
         """Return whether sim >= B (no replan then); e-stop after ``diverge_ticks`` checks."""
-        if self._sim < self.cfg.B + self.player.allowance:
+        b = self.cfg.B
+        if self._recovering and self.cfg.recovery_B is not None:  # until the command's skill
+            skills = self.cfg.recovery_B_skills
+            if (
+                not skills
+                or self.graph.skill_names[self.graph.frame_skill[self.player.frame]] in skills
+            ):
+                b = self.cfg.recovery_B
+        if self._sim < b + self.player.allowance:
             self._diverge = 0
             return False
         self._diverge += 1

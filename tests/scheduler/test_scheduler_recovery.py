@@ -303,3 +303,22 @@ def test_a_recovery_entry_gap_is_allowed_for_recovery_settle_steps(settle):
     raised = np.flatnonzero(allowance > 0)
     assert allowance[0] > 0 and raised[-1] - raised[0] + 1 >= settle - 1
     assert raised[-1] < settle + 40  # then the plain thresholds again
+
+
+@pytest.mark.parametrize(
+    ("recovery_b", "skills", "stops"),
+    [(None, (), True), (30.0, (), False), (30.0, ("roll_over",), False), (30.0, ("get_up",), True)],
+)
+def test_recovery_b_keeps_a_recovering_robot_that_strays(recovery_b, skills, stops):
+    """While recovering in ``recovery_B_skills``, the divergence e-stop waits for
+    ``recovery_B`` instead of B: a robot 19 d units off roll_over is stopped only with B."""
+    c = Clock(make_scheduler("builtin-roll", recovery_B=recovery_b, recovery_B_skills=skills))
+    c.run(2)
+    qpos, qvel = frame_state("roll_over", 60, 0.5, (1.0, 2.0), True, "builtin-roll")
+    _run_until(c, "recovery_started", 200, (qpos, qvel))
+    c.events.clear()
+    qpos = qpos.copy()
+    qpos[7:] += 0.5  # sim ~19: above B (14), below 30
+    c.run(10, (qpos, qvel))
+    diverged = [e for e in c.of("estop") if e["reason"] == "tracking_diverged"]
+    assert bool(diverged) == stops, c.types()
