@@ -27,6 +27,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.spatial.transform import Rotation, Slerp
 
 from switch_app.motion.clip import MotionClip
+from switch_app.motion.keyframes import min_jerk
 from switch_app.motion.kinematics import (
     clip_from_qpos,
     continuous_quats,
@@ -74,11 +75,6 @@ STRETCH_S = 2.0
 """Time the targets take from the last key to get_up's first pose, s."""
 
 
-def _min_jerk(s: np.ndarray | float) -> np.ndarray | float:
-    s = np.clip(s, 0.0, 1.0)
-    return s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
-
-
 def _turn_x(quat_wxyz: np.ndarray, angle: float) -> np.ndarray:
     """Rotate a root orientation about the world x axis (wxyz in, wxyz out)."""
     r = Rotation.from_rotvec([angle, 0.0, 0.0]) * Rotation.from_quat(wxyz_to_xyzw(quat_wxyz))
@@ -106,7 +102,7 @@ def joint_program(start: np.ndarray, end: np.ndarray, fps: float) -> np.ndarray:
     out, prev = [], np.array(start, dtype=np.float64)
     for duration, target in keys:
         n = int(round(duration * fps))
-        s = _min_jerk(np.arange(1, n + 1) / n)[:, None]
+        s = min_jerk(np.arange(1, n + 1) / n)[:, None]
         out.append(prev + (target - prev) * s)
         prev = target
     return np.concatenate(out)
@@ -170,7 +166,7 @@ def _place(qpos: np.ndarray, onto: np.ndarray) -> np.ndarray:
 def _blend_onto(qpos: np.ndarray, onto: np.ndarray, frames: int) -> np.ndarray:
     """Blend the last ``frames`` frames onto ``onto`` (min-jerk); the last frame becomes it."""
     out = qpos.copy()
-    w = _min_jerk(np.arange(1, frames + 1) / frames)
+    w = min_jerk(np.arange(1, frames + 1) / frames)
     tail = slice(len(qpos) - frames, len(qpos))
     for i, t in enumerate(range(tail.start, tail.stop)):
         slerp = Slerp(
