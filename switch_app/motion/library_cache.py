@@ -30,7 +30,7 @@ import numpy as np
 from switch_app import paths
 from switch_app.motion.clip import MotionError
 from switch_app.motion.library import MotionLibrary
-from switch_app.motion.manifest import MANIFEST_NAME, load_skill, read_manifest, save_library
+from switch_app.motion.manifest import MANIFEST_NAME, library_of, read_manifest, save_library
 from switch_app.robot import g1
 
 CACHE_FORMAT = 1
@@ -80,8 +80,7 @@ def read_cached(folder: Path, key: str) -> MotionLibrary | None:
         return None
     try:
         manifest = read_manifest(folder / MANIFEST_NAME)  # read once: origins and skills
-        clips = tuple(load_skill(manifest, i) for i in range(len(manifest.skills)))
-        library = MotionLibrary(manifest.name, clips)
+        library = library_of(manifest)
         library_hash = library.content_hash()  # a skill dropped from the manifest changes it
         for entry, clip in zip(manifest.skills, library.clips, strict=True):
             expected = _origin(key, library_hash, clip.content_hash())

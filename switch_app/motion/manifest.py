@@ -207,12 +207,16 @@ def load_library(path_or_name: str | Path) -> MotionLibrary:
     path = manifest_path(Path(path_or_name))
     if not path.is_file():
         raise MotionError(f"{path}: manifest not found; create it with `switch motions import`")
-    manifest = read_manifest(path)
+    return library_of(read_manifest(path))
+
+
+def library_of(manifest: Manifest) -> MotionLibrary:
+    """Load every skill of a parsed manifest, in its order, as a MotionLibrary."""
     clips = tuple(load_skill(manifest, i) for i in range(len(manifest.skills)))
     try:
         return MotionLibrary(name=manifest.name, clips=clips)
     except MotionError as e:
-        raise MotionError(f"{path}: {e}") from e
+        raise MotionError(f"{manifest.path}: {e}") from e
 
 
 def manifest_text(manifest_name: str, skills: Sequence[SkillEntry]) -> str:
