@@ -118,10 +118,14 @@ class EntryPlanner:
         v = cfg.recovery_still_joint_vel
         self.still = None
         """(F,) frames at rest for 0.5 s around them, the only recovery entries while one is
-        in reach (None: no gate); a key's end, where the motion only turns, is not one."""
+        in reach (None: no gate); a key's end, where the motion only turns, is not one. Each
+        clip is filtered on its own, so a clip's last frames are not judged by the next
+        clip's first (``mode='nearest'`` at the clip's ends)."""
         if v is not None:
             slow = (np.abs(table.joint_vel).max(axis=1) < v).astype(np.uint8)
-            self.still = minimum_filter1d(slow, size=25).astype(bool)
+            self.still = np.zeros(table.num_frames, dtype=bool)
+            for a, n in zip(table.skill_start, table.skill_len, strict=True):
+                self.still[a : a + n] = minimum_filter1d(slow[a : a + n], size=25, mode="nearest")
 
     def plan(self, req: PlanRequest) -> PlanResult:
         """Run the entry check and, unless it defers, the planner; lay out the track."""

@@ -291,6 +291,21 @@ def test_recovery_can_be_kept_to_frames_at_rest(gate):
         assert speed[max(entry - 12, 0) : entry + 13].max() < gate
 
 
+def test_the_still_gate_judges_each_clip_by_its_own_frames():
+    """A frame is at rest when every frame of its clip within 12 of it is slow; the window
+    stops at the clip's ends. get_up's last frames lie still, roll_over's first ones move
+    (its arms come down): a window running on across that boundary marked get_up's end as
+    moving, and so kept recoveries from entering it."""
+    s = make_scheduler("builtin-roll", recovery_still_joint_vel=0.3)
+    table = builtin_setup("builtin-roll")[1]
+    slow = np.abs(table.joint_vel).max(axis=1) < 0.3
+    for a, n in zip(table.skill_start, table.skill_len, strict=True):
+        want = [slow[a + max(i - 12, 0) : a + min(i + 13, n)].all() for i in range(n)]
+        assert s.planning.still[a : a + n].tolist() == want
+    get_up_end = table.skill_start[6] + table.skill_len[6] - 1
+    assert s.planning.still[get_up_end] and not slow[get_up_end + 1 : get_up_end + 13].all()
+
+
 @pytest.mark.parametrize("settle", [25, 75])
 def test_a_recovery_entry_gap_is_allowed_for_recovery_settle_steps(settle):
     """The entry gap raises A and B by its d, decaying to 0 over ``recovery_settle_steps``."""
