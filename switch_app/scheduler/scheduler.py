@@ -89,6 +89,12 @@ class OnlineScheduler:
         and for the entry check, so a drift replan (sim > A) cannot find every entry beyond B
         by a stricter measure and e-stop a robot that tracks."""
         self.planning = EntryPlanner(graph, table, cfg, self.weights)
+        try:
+            wide = [graph.skill_index(name) for name in cfg.recovery_B_skills]
+        except KeyError as e:
+            raise ValueError(f"scheduler.recovery_B_skills: {e.args[0]}") from None
+        self._recovery_B_frames = np.isin(graph.frame_skill, wide) if wide else None
+        """(F,) frames whose reference takes ``recovery_B`` while recovering (None: all)."""
         self._planner = checked_planner(cfg.planner)
         self._events: deque[dict] = deque(maxlen=cfg.max_events)
         self._intents: list[Intent] = []
@@ -213,11 +219,8 @@ class OnlineScheduler:
         """Return whether sim >= B (no replan then); e-stop after ``diverge_ticks`` checks."""
         b = self.cfg.B
         if self._recovering and self.cfg.recovery_B is not None:  # until the command's skill
-            skills = self.cfg.recovery_B_skills
-            if (
-                not skills
-                or self.graph.skill_names[self.graph.frame_skill[self.player.frame]] in skills
-            ):
+            frames = self._recovery_B_frames
+            if frames is None or frames[self.player.frame]:
                 b = self.cfg.recovery_B
         if self._sim < b + self.player.allowance:
             self._diverge = 0

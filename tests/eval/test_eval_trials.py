@@ -232,3 +232,9 @@ def test_path_summary_reads_entry_then_segments():
     expected = "plan lie_down 223 (d 7.9) > lie_down 223-225 > get_up 493-735 > walk 0"
     assert path_summary(event) == expected
     assert failed_line([]) == "Failed trials (re-run with --only): none"
+
+
+def test_eval_names_an_unknown_recovery_b_skill_before_it_runs():
+    cfg = parse(["eval", "--policy", "none", "--scheduler.recovery-B-skills", "rol_over"])
+    with pytest.raises(SystemExit, match=r"recovery-B-skills: unknown skills \['rol_over'\]"):
+        run_eval(cfg)
