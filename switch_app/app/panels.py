@@ -126,11 +126,19 @@ def build_status_panel(server, session: Session, stats: dict) -> Panel:
 
 
 def build_skill_panel(server, session: Session) -> Panel:
-    """One button per skill; the current skill shows green, a pending target orange."""
+    """One button per skill; the current skill shows green, a pending target orange.
+
+    A skill no path reaches (``Session.commandable``; roll_over, which starts face down) gets
+    a disabled button: the robot enters it only by a recovery.
+    """
     buttons = {}
     with server.gui.add_folder("Skills"):
         for name in session.skill_names:
-            button = server.gui.add_button(name, hint=f"Switch to '{name}'")
+            if name in session.commandable:
+                button = server.gui.add_button(name, hint=f"Switch to '{name}'")
+            else:
+                hint = f"'{name}' has no path from standing: the robot enters it by a recovery"
+                button = server.gui.add_button(name, hint=hint, disabled=True)
             button.on_click(lambda _, n=name: session.submit(SwitchSkill(n)))
             buttons[name] = button
     shown: dict[str, str | None] = dict.fromkeys(session.skill_names)

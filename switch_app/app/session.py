@@ -39,6 +39,7 @@ class RuntimeLike(Protocol):
     def submit(self, command: Command) -> None: ...
     def tick(self) -> dict: ...
     def snapshot(self) -> dict: ...
+    def commandable_skills(self) -> tuple[str, ...]: ...
     def close(self) -> None: ...
 
 
@@ -112,6 +113,8 @@ class Session:
         self.runtime, self.cfg = runtime, cfg
         self.dt = float(runtime.env.cfg.dt)
         self.skill_names: tuple[str, ...] = tuple(runtime.library.skill_names)
+        self.commandable: tuple[str, ...] = tuple(runtime.commandable_skills())
+        """Skills with a path from the initial skill; the others are entered by recoveries."""
         self.hooks: list[Callable[[dict], None]] = []
         self.error: str | None = None
         self._speed = cfg.speed

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from switch_app.graph import StateFeaturizer, load_or_build
+from switch_app.graph import StateFeaturizer, commandable_skills, load_or_build
 from switch_app.graph.config import GraphCfg
 from switch_app.motion.library import MotionLibrary
 from switch_app.policy.policy import Policy, PolicyError, onnx_metadata
@@ -254,6 +254,11 @@ class Runtime:
             self.tick()
             next_t += self.env.cfg.dt / max(speed, 1e-3)
             time.sleep(max(0.0, next_t - time.perf_counter()))
+
+    def commandable_skills(self) -> tuple[str, ...]:
+        """Skills a command can reach from the initial skill (the rest: recoveries only)."""
+        cfg = self.scheduler.cfg
+        return commandable_skills(self.graph, cfg.tau, cfg.initial_skill)
 
     def close(self) -> None:
         """Release the physics thread pool."""

@@ -31,6 +31,7 @@ from switch_app.graph.planners import PlannerCfg as PlannerCfg
 from switch_app.graph.planners import Segment as Segment
 from switch_app.graph.planners import TargetSet as TargetSet
 from switch_app.graph.planners import ValueTable as ValueTable
+from switch_app.graph.planners import commandable_skills as commandable_skills
 from switch_app.graph.planners import compute_values as compute_values
 from switch_app.graph.planners import make_entry_index as make_entry_index
 from switch_app.graph.planners import make_planner as make_planner

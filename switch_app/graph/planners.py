@@ -209,6 +209,23 @@ def reconstruct_path(
     return PlannedPath(tuple(segs), tuple(trans), cost, bool(reached), bool(truncated))
 
 
+def commandable_skills(graph: SkillGraph, fraction: float, start: int | str) -> tuple[str, ...]:
+    """Skills whose target prefix (``target_prefix``) some path reaches from ``start``'s frames.
+
+    The others have no path from the robot's home skill: a command for one is planned again and
+    again without reaching it. roll_over is one (it starts face down, and no edge crosses from
+    lying on the back to lying on the front); recoveries enter it by state, not by path.
+    """
+    k = graph.skill_index(start) if isinstance(start, str) else start
+    lo, hi = int(graph.skill_offsets[k]), int(graph.skill_offsets[k + 1])
+    dist = dijkstra(graph.cost_matrix, directed=True, indices=np.arange(lo, hi), min_only=True)
+    return tuple(
+        name
+        for i, name in enumerate(graph.skill_names)
+        if np.isfinite(dist[target_prefix(graph, i, fraction).nodes]).any()
+    )
+
+
 def path_usage(graph: SkillGraph, fraction: float = 0.1, max_segments: int = 64) -> np.ndarray:
     """Return (M,) how many (start frame, commanded skill) shortest paths take each transition.
 

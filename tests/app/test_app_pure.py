@@ -60,6 +60,7 @@ class FakeRuntime:
         self.library = SimpleNamespace(skill_names=SKILLS)
         self.env = SimpleNamespace(cfg=SimpleNamespace(dt=0.02))
         self.graph = None
+        self.commandable = SKILLS
         self.commands: list = []
         self.t, self.fail = 0.0, False
         self._snap = snapshot()
@@ -76,6 +77,9 @@ class FakeRuntime:
 
     def snapshot(self):
         return self._snap
+
+    def commandable_skills(self):
+        return self.commandable
 
     def close(self):
         pass
@@ -289,6 +293,24 @@ def test_gui_buttons_only_enqueue(tmp_path):
         assert s.speed == 2.0 and s.paused and s.ticks == 0  # nothing ticked from a callback
         skills.update(snapshot(skill="walk"))
         assert skills.handles["walk"].color == "green"
+    finally:
+        server.stop()
+
+
+def test_a_skill_no_path_reaches_gets_a_disabled_button():
+    """roll_over-like: no path from the initial skill, so its button is greyed out with a
+    hint saying how the robot gets there; the others stay live."""
+    import viser
+
+    from switch_app.app.panels import build_skill_panel
+
+    rt = FakeRuntime()
+    rt.commandable = ("stand", "walk")
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        skills = build_skill_panel(server, Session(rt))
+        assert skills.handles["kick"].disabled and "recovery" in skills.handles["kick"].hint
+        assert not skills.handles["walk"].disabled
     finally:
         server.stop()
 

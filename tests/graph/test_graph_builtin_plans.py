@@ -170,3 +170,16 @@ def test_the_tilt_gate_drops_only_hops_that_turn_the_body_over():
     first = path.segments[0]
     assert gated.frame_skill[first.first_node] == gated.skill_index("roll_over")
     assert g[gated.reference_frame(first.last_node), 0] < -0.9  # left on the back
+
+
+def test_only_roll_over_is_out_of_a_commands_reach_on_builtin_roll():
+    """roll_over starts face down and no hop turns the body over: from standing no path
+    reaches it (recoveries enter it by state), while from it every skill is reached."""
+    from switch_app.graph import commandable_skills
+    from switch_app.motion.manifest import load_library
+
+    gated = build_graph(load_library("builtin-roll"))
+    tau = SchedulerCfg().tau
+    seven = gated.skill_names[:7]
+    assert commandable_skills(gated, tau, "stand") == seven
+    assert commandable_skills(gated, tau, "roll_over") == (*seven, "roll_over")

@@ -18,6 +18,7 @@ from switch_app.graph import (
     NearestNeighbourPlanner,
     PlannerCfg,
     TargetSet,
+    commandable_skills,
     compute_values,
     make_planner,
     path_usage,
@@ -55,6 +56,12 @@ def test_path_usage_counts_the_hops_shortest_paths_take():
     # Command b (nodes 4, 5 at 0.5): from 0 the buffered hop 0 -> 5 (V* 5); from 1 and 2
     # the hop 2 -> 4; from 3 none.
     np.testing.assert_array_equal(path_usage(g, fraction=0.5), [1.0, 2.0])
+
+
+def test_commandable_skills_are_those_a_path_reaches_from_the_start_skill():
+    g = hand_graph_no_buffers()  # hops go from a to b only
+    assert commandable_skills(g, 0.5, "a") == ("a", "b")
+    assert commandable_skills(g, 0.5, "b") == ("b",)  # no path back to a's first frames
 
 
 def test_values_with_buffers_hand_computed():
