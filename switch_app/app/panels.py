@@ -137,7 +137,7 @@ def build_skill_panel(server, session: Session) -> Panel:
             if name in session.commandable:
                 button = server.gui.add_button(name, hint=f"Switch to '{name}'")
             else:
-                hint = f"'{name}' has no path from standing: the robot enters it by a recovery"
+                hint = f"No path from the initial skill reaches '{name}': a recovery enters it"
                 button = server.gui.add_button(name, hint=hint, disabled=True)
             button.on_click(lambda _, n=name: session.submit(SwitchSkill(n)))
             buttons[name] = button
