@@ -48,11 +48,19 @@ class Live:
         self.rrd = tmp / "live.rrd"
         self.logger = RerunLogger(RerunCfg(path=self.rrd))
         self.applied: list[str] = []
-        self.session.hooks += [self.logger, lambda s: self.applied.extend(s.get("commands", ()))]
+        # Every skill request, uncapped: Session.events() keeps only the last 200 events, and a
+        # fall after a push fills it, so counting its entries cannot show a new request.
+        self.requested: list[str] = []
+        self.session.hooks += [self.logger, self._record]
         self.session.pause()
         # No shadows: the software renderer of a GPU-less CI draws the page several times faster.
         scene = SceneCfg(shadows=False)
         self.app = App(self.session, ServerCfg(port=0, scene=scene)).start()
+
+    def _record(self, snap: dict) -> None:
+        self.applied.extend(snap.get("commands", ()))
+        events = snap.get("events") or ()
+        self.requested.extend(e["skill"] for e in events if e.get("type") == "switch_requested")
 
     def run_ticks(self, n: int, timeout: float = 20.0) -> dict:
         """Step the paused session ``n`` ticks and wait for them."""
@@ -184,10 +192,10 @@ def test_browser_renders_robot_and_clicks_reach_runtime(live):
             wait_for(lambda: live.app.server.get_clients(), 30, "the browser to connect")
             page.get_by_role("button", name="kick").wait_for(timeout=60_000)
             cdp = ctx.new_cdp_session(page)
-            n_req = len(live.events("switch_requested"))
+            n_req = len(live.requested)
             _click(page, "kick")
-            wait_for(lambda: len(live.events("switch_requested")) > n_req, 30, "kick to arrive")
-            assert live.events("switch_requested")[-1]["skill"] == "kick"
+            wait_for(lambda: len(live.requested) > n_req, 30, "kick to arrive")
+            assert live.requested[-1] == "kick"
             assert live.session.snapshot()["scheduler"]["commanded_skill"] == "kick"
             pushes = live.applied.count("Push")
             _click(page, "push left")
@@ -206,13 +214,13 @@ def test_browser_renders_robot_and_clicks_reach_runtime(live):
             second.goto(live.app.url)
             wait_for(lambda: len(live.app.server.get_clients()) >= 2, 60, "a second client")
             second.get_by_role("button", name="walk").wait_for(timeout=60_000)
-            n_req = len(live.events("switch_requested"))
+            n_req = len(live.requested)
             _click(second, "walk")
-            wait_for(lambda: len(live.events("switch_requested")) > n_req, 60, "the second tab")
+            wait_for(lambda: len(live.requested) > n_req, 60, "the second tab")
             page.bring_to_front()  # a background tab's timers are throttled: its press can lag
             _click(page, "dance")
-            wait_for(lambda: len(live.events("switch_requested")) >= n_req + 2, 60, "both tabs")
-            got = [e["skill"] for e in live.events("switch_requested")[n_req:]]
+            wait_for(lambda: len(live.requested) >= n_req + 2, 60, "both tabs")
+            got = live.requested[n_req:]
             assert sorted(got[:2]) == ["dance", "walk"]
             assert live.session.snapshot()["scheduler"]["commanded_skill"] == got[1]
             live.session.pause()
