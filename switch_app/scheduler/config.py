@@ -83,6 +83,19 @@ class SchedulerCfg:
     Off by default because it helps one policy and costs the other on session 15's 44
     lie_down trials: v42 25 -> 37 of 44, v29 41 -> 37 (the reference led a robot that sat
     early in lie_down's squat into e-stops)."""
+    stall_replans: int = 0
+    """A robot is stalled when this many drift replans in a row attach it within
+    ``stall_frames`` of the previous one's entry, in the same skill; while stalled, drift
+    replans wait as ``drift_lag_s`` does with ``stall_lag_s`` (the reference leads), until a
+    replan of another kind or a drift entry elsewhere. 0: off. The shipped policy, pushed 500
+    N from the left during kick, fell, got up to get_up's seat and sat there for 25 s and
+    more while drift replans put it back on get_up frames 130-133 every 0.7 s; with the
+    reference leading (lag 2 s) it stood and resumed the kick 12 s after the push (session
+    23). A gate, not ``drift_lag_s`` for all, because that one costs lie_down trials."""
+    stall_frames: int = 25
+    """Entries of two drift replans this near (frames, same skill) are the same place."""
+    stall_lag_s: float = 2.0
+    """``drift_lag_s`` while stalled, s."""
     diverge_ticks: int = 3
     """Consecutive checks with sim >= B before the e-stop (3 = 0.06 s at 50 Hz): a single
     impact spike in joint velocity does not stop the robot; a fall takes ~0.5 s."""
@@ -180,6 +193,11 @@ class SchedulerCfg:
             raise ValueError(f"need 0 <= A < B (got A={self.A}, B={self.B})")
         if not 0.0 < self.tau <= 1.0 or self.k < 1 or self.lambda_cost < 0:
             raise ValueError("need 0 < tau <= 1, k >= 1 and lambda_cost >= 0")
+        if self.stall_replans < 0 or self.stall_frames < 0 or self.stall_lag_s < 0:
+            raise ValueError(
+                "need stall_replans, stall_frames, stall_lag_s >= 0 (got "
+                f"{self.stall_replans}, {self.stall_frames}, {self.stall_lag_s})"
+            )
         if self.drift_lag_s < 0:
             raise ValueError(f"need drift_lag_s >= 0 (got {self.drift_lag_s})")
         if self.recovery_B is not None and self.recovery_B <= self.A:

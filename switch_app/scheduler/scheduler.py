@@ -123,6 +123,8 @@ class OnlineScheduler:
         self._stage: TargetSet | None = None
         self._estop: EStopState | None = None
         self._recovering, self._sim, self._next_auto = False, 0.0, -np.inf
+        self._stall: tuple[int, tuple[str, int] | None] = (0, None)
+        """Drift replans in a row that attached near the previous one, and the last entry."""
         start = IDENTITY
         if self._last is not None and placed is None:
             node, qpos = self.graph.frame_node(skill, 0), self._last[0]
@@ -233,7 +235,10 @@ class OnlineScheduler:
     def _lagging(self, x: np.ndarray) -> bool:
         """Whether the robot lags its reference (see ``SchedulerCfg.drift_lag_s``)."""
         p, g = self.player, self.graph
-        n = int(round(self.cfg.drift_lag_s * self.table.library.fps))
+        lag = self.cfg.drift_lag_s
+        if self.stalled:
+            lag = max(lag, self.cfg.stall_lag_s)
+        n = int(round(lag * self.table.library.fps))
         node = p.frame
         if n <= 0 or node >= g.num_frames:  # off, or on a buffer
             return False
@@ -330,7 +335,27 @@ class OnlineScheduler:
             self._emit("two_stage", recovery_target=self._stage.key, target=self._target.key)
         self.player.install(res.track)
         self._install(res.track, trigger, res.decision.kind, res.latency_ms)
+        self._count_stall(trigger)
         return True
+
+    @property
+    def stalled(self) -> bool:
+        """Whether drift replans keep attaching the robot to one place (see ``stall_replans``)."""
+        return 0 < self.cfg.stall_replans <= self._stall[0]
+
+    def _count_stall(self, trigger: str) -> None:
+        entry = self._path_info.get("entry")
+        if trigger != "drift" or not entry:
+            self._stall = (0, None)
+            return
+        here = (entry["skill"], int(entry["frame"]))
+        n, last = self._stall
+        same = last is not None and last[0] == here[0]
+        near = same and abs(last[1] - here[1]) <= self.cfg.stall_frames
+        was = self.stalled
+        self._stall = (n + 1 if near else 1, here)
+        if self.stalled and not was:
+            self._emit("stalled", skill=here[0], frame=here[1], replans=self._stall[0])
 
     def _install(self, track: Track, trigger: str, entry_check: str, latency_ms: float) -> None:
         self._announced = self._held = self._above_a = False
@@ -442,6 +467,7 @@ class OnlineScheduler:
             "target": {"key": self._target.key, "frames": (0, len(self._target.nodes) - 1)},
             "stage_target": None if self._stage is None else self._stage.key,
             "sim": self._sim,
+            "stalled": self.stalled,
             "A": self.cfg.A,
             "B": self.cfg.B,
             "current": p.describe(self.graph),

@@ -274,26 +274,70 @@ def _get_up_lift_off() -> tuple[int, int]:
     return seated, seated + int(np.argmax(z[seated:] > z[seated] + 0.05))
 
 
+def _on_the_rise(**cfg) -> tuple[Clock, tuple[np.ndarray, np.ndarray], int]:
+    """Return a Clock 5 ticks into get_up's rise, the state sitting still on its seat, and
+    the seat frame."""
+    seated, risen = _get_up_lift_off()
+    s = make_scheduler(initial_skill="get_up", **cfg)
+    s.start_at("get_up", risen)
+    s.reset(np.zeros(1, np.int64))
+    c = Clock(s)
+    c.run(5)  # on the reference
+    return c, frame_state("get_up", seated, still=True), seated
+
+
+def _drift_installs(c: Clock) -> list[dict]:
+    return [e for e in c.of("path_installed") if e["trigger"] == "drift"]
+
+
 def test_a_robot_lagging_its_reference_is_led_on_not_waited_for():
     """Sitting still on get_up's seat while the reference rises ahead: within drift_lag_s
     no drift replan pulls the reference back to the seat (it plays on, as in training); with
     the lag check off (the default), the first drift replan rewinds it behind the frame it
     tracked."""
-    seated, risen = _get_up_lift_off()
-    seat = frame_state("get_up", seated, still=True)
     frames = {}
     for lag in (2.0, 0.0):
-        s = make_scheduler(initial_skill="get_up", drift_lag_s=lag)
-        s.start_at("get_up", risen)
-        s.reset(np.zeros(1, np.int64))
-        c = Clock(s)
-        c.run(5)  # on the reference
-        start = s.snapshot()["current"]["frame"]
+        c, seat, _ = _on_the_rise(drift_lag_s=lag)
+        start = c.sched.snapshot()["current"]["frame"]
         c.run(40, seat)  # 0.8 s sitting still
-        drift = [e for e in c.of("path_installed") if e["trigger"] == "drift"]
-        frames[lag] = (start, s.snapshot()["current"]["frame"], drift)
+        frames[lag] = (start, c.sched.snapshot()["current"]["frame"], _drift_installs(c))
         assert not c.of("estop")
     start, now, drift = frames[2.0]
     assert not drift and now == start + 40
     start, now, drift = frames[0.0]
     assert drift and now < start
+
+
+def test_a_robot_stalled_in_one_place_is_led_on():
+    """Sitting still on get_up's seat: every drift replan attaches it to the seat again. After
+    stall_replans of them (same skill, within stall_frames) the scheduler is stalled and the
+    reference leads, as with drift_lag_s = stall_lag_s; with the gate off the drift replans
+    go on pulling it back."""
+    runs = {}
+    for n in (3, 0):
+        c, seat, seated = _on_the_rise(stall_replans=n)
+        c.run(250, seat)  # 5 s sitting still
+        runs[n] = (_drift_installs(c), c.of("stalled"), c.sched.snapshot())
+        assert not c.of("estop")
+    drift, stalled, snap = runs[3]
+    assert [e["entry"]["frame"] for e in drift] == [seated] * 3
+    assert len(stalled) == 1 and stalled[0]["t"] == drift[-1]["t"]
+    assert [stalled[0][k] for k in ("skill", "frame", "replans")] == ["get_up", seated, 3]
+    assert snap["stalled"] and snap["current"]["frame"] > seated + 60  # led on, not pulled back
+    drift_off, stalled_off, snap_off = runs[0]
+    assert len(drift_off) > len(drift) and not stalled_off and not snap_off["stalled"]
+    assert snap_off["current"]["frame"] < seated + 40
+
+
+def test_a_command_ends_a_stall():
+    c, seat, _ = _on_the_rise(stall_replans=2)
+    c.run(120, seat)
+    assert c.sched.stalled
+    c.sched.command("stand")
+    c.run(1, seat)
+    assert not c.sched.stalled and c.of("path_installed")[-1]["trigger"] == "command"
+
+
+def test_stall_settings_must_not_be_negative():
+    with pytest.raises(ValueError, match="stall_replans"):
+        make_scheduler(stall_replans=-1)
