@@ -63,8 +63,29 @@ def parse_script(text: str, skills: tuple[str, ...]) -> list[ScriptItem]:
     return sorted(items, key=lambda i: i.t)
 
 
+_OTHER_TOKENS = ("estop", "release", "reset", "planner_graph", "planner_nn")
+"""Tokens that are not skills (pushes aside)."""
+
+
+def check_reachable(script: list[ScriptItem], commandable: tuple[str, ...]) -> None:
+    """Raise ValueError for a command to a skill no path reaches from the initial skill.
+
+    The scheduler would replan such a command for the whole run (roll_over, which starts face
+    down, on builtin-roll).
+    """
+    for item in script:
+        if item.token in _OTHER_TOKENS or item.token.startswith("push_"):
+            continue
+        if item.token not in commandable:
+            raise ValueError(
+                f"script command '{item.token}' at {item.t:g} s: no path from the initial skill "
+                f"reaches '{item.token}', a recovery enters it (commandable: "
+                f"{', '.join(commandable)})"
+            )
+
+
 def _check_token(token: str, skills: tuple[str, ...]) -> None:
-    ok = token in skills or token in ("estop", "release", "reset", "planner_graph", "planner_nn")
+    ok = token in skills or token in _OTHER_TOKENS
     if token.startswith("push_"):
         side, _, force = token[5:].partition("@")
         ok = side in PUSH_DIRECTIONS and (not force or force.replace(".", "", 1).isdigit())

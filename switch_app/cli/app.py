@@ -28,7 +28,7 @@ from typing import Literal
 import tyro
 
 from switch_app import paths
-from switch_app.app.headless import HeadlessCfg, parse_script, run_headless
+from switch_app.app.headless import HeadlessCfg, check_reachable, parse_script, run_headless
 from switch_app.app.logging import RerunCfg, RerunLogger
 from switch_app.app.scene import SceneCfg
 from switch_app.app.server import App, ServerCfg
@@ -160,7 +160,13 @@ def run_app(cfg: AppConfig) -> dict | None:
         raise SystemExit(f"switch-app: error: {e}") from None
     if cfg.script and not cfg.headless:
         print("switch-app: warning: --script is only used with --headless", file=sys.stderr)
-    session = Session(make_runtime(cfg, library, ckpt), SessionCfg(speed=cfg.speed))
+    runtime = make_runtime(cfg, library, ckpt)
+    try:
+        check_reachable(script, runtime.commandable_skills())
+    except ValueError as e:
+        runtime.close()
+        raise SystemExit(f"switch-app: error: {e}") from None
+    session = Session(runtime, SessionCfg(speed=cfg.speed))
     logger = make_logger(cfg)
     if logger is not None:
         session.hooks.append(logger)

@@ -47,3 +47,10 @@ def test_the_policys_own_built_in_library_is_the_default():
     # learning_check was trained on a synthetic library folder: it has to be named.
     with pytest.raises(SystemExit, match="'stand_walk', which is not built in"):
         run_app(AppConfig(policy="learning_check", headless=True, log=False))
+
+
+def test_a_script_command_no_path_reaches_fails_before_the_run():
+    """roll_over starts face down: on builtin-roll only a recovery enters it, so a headless
+    command to it would be replanned for the whole run."""
+    with pytest.raises(SystemExit, match="'roll_over' at 1 s: no path from the initial skill"):
+        run_app(AppConfig(motions="builtin-roll", headless=True, script="1:roll_over", log=False))

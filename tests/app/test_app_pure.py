@@ -11,7 +11,7 @@ import pytest
 from conftest import make_large_graph
 
 from switch_app.app import graph_view as gv
-from switch_app.app.headless import parse_script
+from switch_app.app.headless import check_reachable, parse_script
 from switch_app.app.logging import RerunCfg, RerunLogger, read_rrd
 from switch_app.app.panels import (
     mode_badge_html,
@@ -264,6 +264,13 @@ def test_parse_script():
     for bad in ("kick", "x:kick", "1:fly", "1:push_up", "-1:kick"):
         with pytest.raises(ValueError, match="script"):
             parse_script(bad, SKILLS)
+
+
+def test_a_script_command_no_path_reaches_is_refused():
+    script = parse_script("0:walk,1:push_left,2:estop,3:kick", SKILLS)
+    check_reachable(script, SKILLS)
+    with pytest.raises(ValueError, match="'kick' at 3 s: no path from the initial skill"):
+        check_reachable(script, ("stand", "walk"))
 
 
 def test_gui_buttons_only_enqueue(tmp_path):
