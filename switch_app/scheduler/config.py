@@ -86,8 +86,9 @@ class SchedulerCfg:
     stall_replans: int = 0
     """A robot is stalled when this many drift replans in a row attach it within
     ``stall_frames`` of the previous one's entry, in the same skill; while stalled, drift
-    replans wait as ``drift_lag_s`` does with ``stall_lag_s`` (the reference leads), until a
-    replan of another kind or a drift entry elsewhere. 0: off. The shipped policy, pushed 500
+    replans wait as ``drift_lag_s`` does with ``stall_lag_s`` (the reference leads), until the
+    reference plays on into another skill, a replan of another kind or a drift entry
+    elsewhere. 0: off. The shipped policy, pushed 500
     N from the left during kick, fell, got up to get_up's seat and sat there for 25 s and
     more while drift replans put it back on get_up frames 130-133 every 0.7 s; with the
     reference leading (lag 2 s) it stood and resumed the kick 12 s after the push (session

@@ -201,6 +201,7 @@ class OnlineScheduler:
         if not (self._pending or near_end or self._tick % cfg.track_check_every == 0):
             return None
         x = self._measure()
+        self._end_stall_past_it()
         if self._pending != "init" and self._diverging():
             return None
         above = self._sim > cfg.A + p.allowance and not self._lagging(x)
@@ -342,6 +343,16 @@ class OnlineScheduler:
     def stalled(self) -> bool:
         """Whether drift replans keep attaching the robot to one place (see ``stall_replans``)."""
         return 0 < self.cfg.stall_replans <= self._stall[0]
+
+    def _end_stall_past_it(self) -> None:
+        """End a stall once the reference plays on into another skill (the robot followed)."""
+        node, g = self.player.frame, self.graph
+        if not self.stalled or node >= g.num_frames:
+            return
+        skill = g.skill_names[g.frame_skill[node]]
+        if skill != self._stall[1][0]:
+            self._stall = (0, None)
+            self._emit("stall_ended", skill=skill)
 
     def _count_stall(self, trigger: str) -> None:
         entry = self._path_info.get("entry")

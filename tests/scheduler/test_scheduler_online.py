@@ -341,3 +341,17 @@ def test_a_command_ends_a_stall():
 def test_stall_settings_must_not_be_negative():
     with pytest.raises(ValueError, match="stall_replans"):
         make_scheduler(stall_replans=-1)
+
+
+def test_a_stall_ends_when_the_reference_plays_into_another_skill():
+    """Stalled on get_up, the robot follows and the track goes on into the next skill: the
+    lag no longer applies there. (The stall is set by hand: in the wild it is the 500 N push
+    scenario, get_up's seat on a recovery track that continues into kick.)"""
+    c, seat, _ = _on_the_rise(stall_replans=2)
+    c.run(120, seat)
+    assert c.sched.stalled
+    c.run(1)
+    assert c.sched.stalled and not c.of("stall_ended")  # still in get_up
+    c.sched._stall = (2, ("kick", 0))  # as if stalled in the skill before this one
+    c.run(1)
+    assert not c.sched.stalled and c.of("stall_ended")[-1]["skill"] == "get_up"
