@@ -71,7 +71,15 @@ class SamplingCfg:
     lie_down's sit takes (lie_down 245 -> get_up 494) was drawn about once per 200
     iterations."""
 
+    skill_cap: float = 1.0
+    """Most of the single-skill draws that one skill's bins may take together; the excess
+    goes to the other skills, in proportion to what they had. 1: no cap. Failure counts feed
+    back on themselves: at the end of session 22's v65 (builtin-roll) roll_over's bins took
+    87.6 % of the single-skill starts, walk 2.2 %, get_up 3.7 %."""
+
     def __post_init__(self) -> None:
+        if not 0.0 < self.skill_cap <= 1.0:
+            raise ValueError(f"train.sampling.skill_cap must lie in (0, 1], got {self.skill_cap}")
         for name in ("uniform_ratio", "path_ratio"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(
@@ -189,6 +197,8 @@ class AdaptiveTrajectorySampler:
         self.bin_probs = _mix(
             self._smoothed_bin_fail() if on else None, len(self.bin_fail), self.cfg
         )
+        if self.cfg.skill_cap < 1.0:
+            self.bin_probs = _capped(self.bin_probs, self.bin_skill, self.cfg.skill_cap)
         self.edge_probs = _mix(self.edge_weights() if on else None, len(self.edges), self.cfg)
         r = self.cfg.path_ratio
         if r > 0 and self.usage is not None and self.usage.sum() > 0:
@@ -343,3 +353,29 @@ def edges_hash(edges: np.ndarray) -> str:
     """
     rows = np.ascontiguousarray(edges, dtype=np.int64)
     return "edges-" + hashlib.sha256(rows.tobytes()).hexdigest()
+
+
+def _capped(probs: np.ndarray, group: np.ndarray, cap: float) -> np.ndarray:
+    """Return ``probs`` (summing to 1) with each group's total at most ``cap``.
+
+    Water-filling: groups over the cap are held at it, the rest share what is left in
+    proportion to their mass, until none is over. With fewer than 1 / cap groups the cap is
+    raised to 1 / (number of groups).
+    """
+    n = int(group.max()) + 1
+    cap = max(cap, 1.0 / n)
+    mass = np.bincount(group, weights=probs, minlength=n)
+    held = np.zeros(n, bool)
+    target = mass.copy()
+    for _ in range(n):
+        free = ~held
+        left = 1.0 - cap * held.sum()
+        target[held] = cap
+        target[free] = mass[free] * left / max(mass[free].sum(), 1e-300)
+        over = free & (target > cap + 1e-12)
+        if not over.any():
+            break
+        held |= over
+    scale = np.divide(target, mass, out=np.zeros(n), where=mass > 0)
+    out = probs * scale[group]
+    return out / out.sum()

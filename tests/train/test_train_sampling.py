@@ -183,3 +183,37 @@ def test_edges_from_graph_maps_flat_frames_to_skill_frames():
         frame_index=index,
     )
     assert edges_from_graph(g).tolist() == [[0, 30, 1, 10, 3], [1, 20, 0, 40, 0]]
+
+
+def test_skill_cap_bounds_one_skills_share_of_the_starts(table):
+    traj = single_skill_trajectory(table, 1, 0)
+    shares = {}
+    for cap in (1.0, 0.6, 0.2):
+        s = make(table, uniform_ratio=0.1, skill_cap=cap)
+        for _ in range(3):
+            s.record_failure(traj, 45)  # skill 1, bin 5
+        s.update()
+        shares[cap] = s.bin_probs.copy()
+        assert s.bin_probs.sum() == pytest.approx(1.0)
+    assert shares[1.0][3:].sum() == pytest.approx(0.95)
+    capped = shares[0.6]
+    assert capped[3:].sum() == pytest.approx(0.6) and capped[:3].sum() == pytest.approx(0.4)
+    np.testing.assert_allclose(capped[3:] / capped[3:].sum(), shares[1.0][3:] / 0.95)
+    np.testing.assert_allclose(capped[:3], np.full(3, 0.4 / 3))
+    # Two skills cannot both stay under 0.2: the cap becomes an equal split.
+    assert shares[0.2][3:].sum() == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="skill_cap"):
+        SamplingCfg(skill_cap=0.0)
+
+
+def test_skill_cap_water_fills_the_excess():
+    from switch_app.train.sampling import _capped
+
+    group = np.array([0, 0, 1, 2, 3])
+    probs = np.array([0.5, 0.2, 0.2, 0.08, 0.02])  # masses 0.7, 0.2, 0.08, 0.02
+    out = _capped(probs, group, 0.3)
+    mass = np.bincount(group, weights=out)
+    # 0.7 held at 0.3; 0.7 left shared 0.2 : 0.08 : 0.02 -> 0.467 > 0.3, held too; 0.4 left
+    # for 0.08 : 0.02 -> 0.32 > 0.3 held; the last gets 0.1.
+    np.testing.assert_allclose(mass, [0.3, 0.3, 0.3, 0.1])
+    np.testing.assert_allclose(out[:2] / out[:2].sum(), [5 / 7, 2 / 7])
