@@ -223,13 +223,8 @@ def run_eval(cfg: EvalConfig) -> dict:
     """Run the evaluation, print the table (or JSON), write --out; return the report dict."""
     specs = resolve_policies(cfg)
     library = load_library(specs[0].motions)
-    missing = [n for n in cfg.scheduler.recovery_B_skills if n not in library.skill_names]
-    if missing:  # checked here, not in a worker's traceback
-        raise SystemExit(
-            f"switch eval: error: --scheduler.recovery-B-skills: unknown skills {missing}; "
-            f"have {list(library.skill_names)}"
-        )
     try:
+        cfg.scheduler.check_skills(library.skill_names)  # here, not in each worker's traceback
         plans = make_eval_plans(cfg, skill_lengths(cfg, library))
     except ValueError as e:
         raise SystemExit(f"switch eval: error: {e}") from None

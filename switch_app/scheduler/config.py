@@ -208,6 +208,19 @@ class SchedulerCfg:
         if self.end_margin < 0 or self.diverge_ticks < 1 or self.track_check_every < 1:
             raise ValueError("need end_margin >= 0, diverge_ticks >= 1, track_check_every >= 1")
 
+    def check_skills(self, skill_names: tuple[str, ...]) -> None:
+        """Raise ValueError, naming the setting, for a skill name the library lacks.
+
+        The scheduler runs it on its graph; ``switch eval`` runs it before any worker starts,
+        so a typo is one line, not a traceback per worker.
+        """
+        have = f"have {list(skill_names)}"
+        if self.initial_skill not in skill_names:
+            raise ValueError(f"scheduler.initial_skill: no skill '{self.initial_skill}'; {have}")
+        missing = [n for n in self.recovery_B_skills if n not in skill_names]
+        if missing:
+            raise ValueError(f"scheduler.recovery_B_skills: unknown skills {missing}; {have}")
+
 
 def make_planner_cfg(cfg: SchedulerCfg) -> PlannerCfg:
     """Return the PlannerCfg the scheduler's planners use (tau, k, lambda_cost applied)."""

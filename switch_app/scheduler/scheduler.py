@@ -81,7 +81,7 @@ class OnlineScheduler:
     ) -> None:
         cfg = cfg or SchedulerCfg()
         check_compatible(graph, table, featurizer)
-        graph.skill_index(cfg.initial_skill)
+        cfg.check_skills(graph.skill_names)
         self.graph, self.table, self.featurizer, self.cfg = graph, table, featurizer, cfg
         self.weights = feature_weights(graph.features.shape[1], cfg.sim_joint_vel_weight)
         """Feature weights of the scheduler's distance: the paper's d with the joint-velocity
@@ -89,10 +89,7 @@ class OnlineScheduler:
         and for the entry check, so a drift replan (sim > A) cannot find every entry beyond B
         by a stricter measure and e-stop a robot that tracks."""
         self.planning = EntryPlanner(graph, table, cfg, self.weights)
-        try:
-            wide = [graph.skill_index(name) for name in cfg.recovery_B_skills]
-        except KeyError as e:
-            raise ValueError(f"scheduler.recovery_B_skills: {e.args[0]}") from None
+        wide = [graph.skill_index(name) for name in cfg.recovery_B_skills]
         self._recovery_B_frames = np.isin(graph.frame_skill, wide) if wide else None
         """(F,) frames whose reference takes ``recovery_B`` while recovering (None: all)."""
         self._planner = checked_planner(cfg.planner)

@@ -236,5 +236,7 @@ def test_path_summary_reads_entry_then_segments():
 
 def test_eval_names_an_unknown_recovery_b_skill_before_it_runs():
     cfg = parse(["eval", "--policy", "none", "--scheduler.recovery-B-skills", "rol_over"])
-    with pytest.raises(SystemExit, match=r"recovery-B-skills: unknown skills \['rol_over'\]"):
+    with pytest.raises(
+        SystemExit, match=r"error: scheduler.recovery_B_skills: unknown skills \['rol_over'\]"
+    ):
         run_eval(cfg)

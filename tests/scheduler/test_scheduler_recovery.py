@@ -341,5 +341,10 @@ def test_recovery_b_keeps_a_recovering_robot_that_strays(recovery_b, skills, sto
 
 def test_an_unknown_recovery_b_skill_is_named_in_the_error():
     """A misspelt skill would leave recovery_B off without a word: it is refused instead."""
-    with pytest.raises(ValueError, match=r"recovery_B_skills: graph has no skill 'rol_over'"):
+    with pytest.raises(ValueError, match=r"recovery_B_skills: unknown skills \['rol_over'\]"):
         make_scheduler("builtin-roll", recovery_B=24.0, recovery_B_skills=("rol_over",))
+
+
+def test_an_unknown_initial_skill_is_named_in_the_error():
+    with pytest.raises(ValueError, match=r"scheduler.initial_skill: no skill 'sstand'; have \["):
+        make_scheduler(initial_skill="sstand")
