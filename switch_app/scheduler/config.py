@@ -83,16 +83,18 @@ class SchedulerCfg:
     Off by default because it helps one policy and costs the other on session 15's 44
     lie_down trials: v42 25 -> 37 of 44, v29 41 -> 37 (the reference led a robot that sat
     early in lie_down's squat into e-stops)."""
-    stall_replans: int = 0
+    stall_replans: int = 3
     """A robot is stalled when this many drift replans in a row attach it within
     ``stall_frames`` of the previous one's entry, in the same skill; while stalled, drift
     replans wait as ``drift_lag_s`` does with ``stall_lag_s`` (the reference leads), until the
     reference plays on into another skill, a replan of another kind or a drift entry
-    elsewhere. 0: off. The shipped policy, pushed 500
-    N from the left during kick, fell, got up to get_up's seat and sat there for 25 s and
-    more while drift replans put it back on get_up frames 130-133 every 0.7 s; with the
-    reference leading (lag 2 s) it stood and resumed the kick 12 s after the push (session
-    23). A gate, not ``drift_lag_s`` for all, because that one costs lie_down trials."""
+    elsewhere. 0: off (the paper's rule). The shipped policy, pushed 500 N from the left
+    during kick, fell, got up as far as get_up's seat and sat there for 25 s and more while
+    drift replans put it back on get_up frames 130-133 every 0.7 s; with the gate it stood
+    and resumed the kick 20 s after the push (session 23). A gate, not ``drift_lag_s`` for
+    all, because that one costs lie_down trials. With 3, the shipped policy's level trials
+    of seeds 3 and 4 and its pushes of seeds 7 and 8 had the same outcomes as without it
+    (session 23)."""
     stall_frames: int = 25
     """Entries of two drift replans this near (frames, same skill) are the same place."""
     stall_lag_s: float = 2.0
