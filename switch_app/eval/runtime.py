@@ -120,13 +120,10 @@ class Runtime:
     @classmethod
     def from_checkpoint(cls, path: Path, library: MotionLibrary, cfg: RuntimeCfg = RuntimeCfg()):
         """Load a shipped policy checkpoint (and its training config) into a runtime."""
-        import torch
-
         policy = Policy.load(path)
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
         if cfg.use_onnx:
             policy.use_onnx(_fresh_onnx(policy, Path(path).with_name("policy.onnx")))
-        return cls(library, policy, cfg, ckpt.get("config"))
+        return cls(library, policy, cfg, policy.config)
 
     def _check_policy(self) -> None:
         if self.policy is None:

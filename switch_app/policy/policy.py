@@ -61,8 +61,10 @@ def _actor_weights(state: dict, path: Path) -> list[tuple[torch.Tensor, torch.Te
 class Policy:
     """A loaded tracking policy: ``act(obs) -> actions`` plus its metadata."""
 
-    def __init__(self, actor: ActorMLP, metadata: dict, source: Path):
+    def __init__(self, actor: ActorMLP, metadata: dict, source: Path, config: dict | None = None):
         self.actor, self.metadata, self.source = actor.eval(), metadata, source
+        self.config = config
+        """The training config saved with the checkpoint (None if it has none)."""
         self.obs_dim = int(actor.mean.shape[1])
         self._onnx = None
 
@@ -88,7 +90,7 @@ class Policy:
         meta = dict(ckpt["metadata"])
         meta["iteration"] = int(ckpt.get("iteration", -1))
         meta["env_steps"] = int(ckpt.get("env_steps", -1))
-        return cls(actor, meta, path)
+        return cls(actor, meta, path, ckpt.get("config"))
 
     def trained_motions(self) -> str:
         """Name the built-in library this policy was trained on, to run it on by default.

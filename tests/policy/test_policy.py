@@ -34,7 +34,14 @@ def test_forward_matches_hand_computation(tmp_path):
     h = torch.nn.functional.elu(h @ state["mlp.0.weight"].T + state["mlp.0.bias"])
     want = (h @ state["mlp.2.weight"].T + state["mlp.2.bias"]).numpy()
     np.testing.assert_allclose(pol.act(x), want, rtol=1e-5, atol=1e-5)
-    assert pol.metadata["iteration"] == 3
+    assert pol.metadata["iteration"] == 3 and pol.config is None
+
+
+def test_the_training_config_comes_with_the_policy(tmp_path):
+    _fake_checkpoint(tmp_path / "p.pt")
+    ckpt = torch.load(tmp_path / "p.pt", weights_only=True)
+    torch.save({**ckpt, "config": {"env": {"dt": 0.02}}}, tmp_path / "c.pt")
+    assert Policy.load(tmp_path / "c.pt").config == {"env": {"dt": 0.02}}
 
 
 def test_onnx_export_gives_same_actions_and_metadata(tmp_path):
