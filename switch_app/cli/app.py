@@ -136,6 +136,9 @@ def make_runtime(cfg: AppConfig, library: MotionLibrary, ckpt: Path | None) -> R
             runtime = Runtime.from_checkpoint(ckpt, library, rt_cfg)
         except PolicyError as e:
             raise SystemExit(f"switch-app: error: {e}") from None
+        if runtime.policy_settings:
+            taken = ", ".join(f"{k}={v}" for k, v in runtime.policy_settings.items())
+            print(f"switch-app: scheduler settings from the policy: {taken}", file=sys.stderr)
     if cfg.planner != "graph":
         runtime.submit(SetPlanner(cfg.planner))
     return runtime

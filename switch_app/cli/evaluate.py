@@ -44,6 +44,7 @@ from switch_app.eval.report import (
     summarise_recovery,
     write_json,
 )
+from switch_app.eval.runtime import policy_scheduler
 from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_tasks, with_series
 from switch_app.graph.config import GraphCfg
 from switch_app.motion.library import MotionLibrary
@@ -224,6 +225,10 @@ def run_eval(cfg: EvalConfig) -> dict:
     specs = resolve_policies(cfg)
     library = load_library(specs[0].motions)
     try:
+        settings = {s.label: _policy_settings(s, cfg.scheduler) for s in specs}
+    except PolicyError as e:
+        raise SystemExit(f"switch eval: error: {e}") from None
+    try:
         cfg.scheduler.check_skills(library.skill_names)  # here, not in each worker's traceback
         plans = make_eval_plans(cfg, skill_lengths(cfg, library))
     except ValueError as e:
@@ -243,6 +248,8 @@ def run_eval(cfg: EvalConfig) -> dict:
         "policies": [dataclasses.asdict(s) for s in specs],
         "graph": dataclasses.asdict(cfg.graph),
         "scheduler": dataclasses.asdict(cfg.scheduler),
+        # Settings a policy carries, applied where the flags kept the default (per label).
+        "policy_scheduler": settings,
     }
     report = report_dict(rows, results, meta)
     if cfg.out is not None:
@@ -254,6 +261,12 @@ def run_eval(cfg: EvalConfig) -> dict:
         print(recovery_table(rows) if cfg.scenario == "push-recovery" else markdown_table(rows))
         print(failed_line(results))
     return report
+
+
+def _policy_settings(spec, scheduler) -> dict:
+    if spec.checkpoint is None:
+        return {}
+    return policy_scheduler(scheduler, Policy.load(Path(spec.checkpoint)))[1]
 
 
 def failed_line(results) -> str:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +21,7 @@ import numpy as np
 from switch_app.graph import StateFeaturizer, commandable_skills, load_or_build
 from switch_app.graph.config import GraphCfg
 from switch_app.motion.library import MotionLibrary
-from switch_app.policy.policy import Policy, PolicyError, onnx_metadata
+from switch_app.policy.policy import SCHEDULER_KEY, Policy, PolicyError, onnx_metadata
 from switch_app.reference.frame import FrameTable
 from switch_app.scheduler import OnlineScheduler, SchedulerCfg
 from switch_app.scheduler.intents import EStop, Release, RequestSkill, SetPlanner
@@ -68,6 +68,31 @@ class RuntimeCfg:
     """Run the policy with ONNX Runtime (exported next to the checkpoint) instead of torch."""
 
 
+def policy_scheduler(cfg: SchedulerCfg, policy: Policy) -> tuple[SchedulerCfg, dict]:
+    """Return ``cfg`` with the policy's scheduler settings, and the settings it took.
+
+    A setting applies where ``cfg`` has ``SchedulerCfg``'s default for the field, so a flag
+    the user passed wins (one set to the default value itself does not: the policy's stands).
+    A field ``SchedulerCfg`` lacks, or a value it refuses, raises PolicyError naming the file.
+    """
+    wanted = policy.metadata.get(SCHEDULER_KEY) or {}
+    where = f"{policy.source}: metadata '{SCHEDULER_KEY}'"
+    if not isinstance(wanted, dict):
+        raise PolicyError(f"{where}: expected a mapping of SchedulerCfg fields, got {wanted!r}")
+    default = SchedulerCfg()
+    known = {f.name for f in fields(SchedulerCfg)}
+    taken = {}
+    for key, value in wanted.items():
+        if key not in known:
+            raise PolicyError(f"{where}: SchedulerCfg has no field '{key}'")
+        if getattr(cfg, key) == getattr(default, key):
+            taken[key] = tuple(value) if isinstance(value, list) else value
+    try:
+        return replace(cfg, **taken), taken
+    except (TypeError, ValueError) as e:
+        raise PolicyError(f"{where}: {e}") from None
+
+
 def env_cfg_from_checkpoint(config: dict | None) -> EnvCfg:
     """Rebuild the single-env EnvCfg a policy was trained with (obs layout, action, prior)."""
     if not config:
@@ -95,6 +120,9 @@ class Runtime:
         config: dict | None = None,
     ):
         self.cfg, self.library, self.policy = cfg, library, policy
+        self._check_skills()  # before the scheduler: a policy's settings may name its skills
+        self.policy_settings: dict = {}
+        """Scheduler settings ``from_checkpoint`` took from the policy (``policy_scheduler``)."""
         self.graph, _, _ = load_or_build(library, cfg.graph)
         self.table = FrameTable(library)
         env_cfg = env_cfg_from_checkpoint(config)
@@ -123,7 +151,10 @@ class Runtime:
         policy = Policy.load(path)
         if cfg.use_onnx:
             policy.use_onnx(_fresh_onnx(policy, Path(path).with_name("policy.onnx")))
-        return cls(library, policy, cfg, policy.config)
+        scheduler, taken = policy_scheduler(cfg.scheduler, policy)
+        runtime = cls(library, policy, replace(cfg, scheduler=scheduler), policy.config)
+        runtime.policy_settings = taken
+        return runtime
 
     def _check_policy(self) -> None:
         if self.policy is None:
@@ -134,7 +165,9 @@ class Runtime:
             raise PolicyError(
                 f"{self.policy.source}: observation layout {want} does not match the env {have}"
             )
-        names = self.policy.metadata.get("skill_names")
+
+    def _check_skills(self) -> None:
+        names = None if self.policy is None else self.policy.metadata.get("skill_names")
         if names is not None and tuple(names) != self.library.skill_names:
             raise PolicyError(
                 f"{self.policy.source}: trained on skills {names}, library has "

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from switch_app.atomic import atomic_write
 from switch_app.motion.manifest import BUILTIN, BUILTIN_NAMES
 
 _EPS = 1e-2  # rsl_rl EmpiricalNormalization default eps
@@ -144,6 +145,38 @@ class Policy:
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = 1
         self._onnx = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+
+
+SCHEDULER_KEY = "scheduler"
+"""Metadata entry with the scheduler settings a policy is deployed with: ``SchedulerCfg``
+field names to JSON values (lists for tuples). The runtime applies each where its caller
+left the field at ``SchedulerCfg``'s default; a policy that strays further from roll_over's
+reference than from the others carries ``recovery_B`` and ``recovery_B_skills``."""
+
+
+def set_scheduler_settings(path: Path, settings: dict) -> None:
+    """Record ``settings`` as the scheduler settings of the checkpoint at ``path`` (atomic).
+
+    Replaces the ones recorded before (``{}`` clears them); ``metadata.json`` beside the
+    checkpoint, when there is one, gets the same entry. Values must be JSON scalars or lists.
+    """
+    path = Path(path)
+    Policy.load(path)  # a readable policy, or PolicyError naming the file
+    for key, value in settings.items():
+        items = value if isinstance(value, list | tuple) else [value]
+        if not all(v is None or isinstance(v, bool | int | float | str) for v in items):
+            raise PolicyError(f"{path}: scheduler setting '{key}' = {value!r}: not a JSON value")
+    plain = {k: list(v) if isinstance(v, tuple) else v for k, v in settings.items()}
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    ckpt["metadata"] = {**ckpt["metadata"], SCHEDULER_KEY: plain}
+    with atomic_write(path) as fh:
+        torch.save(ckpt, fh)
+    side = path.with_name("metadata.json")
+    if side.is_file():
+        meta = json.loads(side.read_text())
+        meta[SCHEDULER_KEY] = plain
+        with atomic_write(side, "w") as fh:
+            fh.write(json.dumps(meta, indent=2) + "\n")
 
 
 def onnx_metadata(path: Path) -> dict:

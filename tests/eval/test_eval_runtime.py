@@ -120,3 +120,49 @@ def test_stale_onnx_export_is_refreshed(tmp_path):
     np.testing.assert_allclose(
         newer.act(x), newer.actor(torch.from_numpy(x)).detach().numpy(), atol=1e-5
     )
+
+
+def _policy_with(tmp_path, settings):
+    import torch
+
+    from switch_app.policy.policy import Policy
+
+    state = {"mlp.0.weight": torch.zeros(8, 6), "mlp.0.bias": torch.zeros(8)}
+    state.update({"mlp.2.weight": torch.zeros(29, 8), "mlp.2.bias": torch.zeros(29)})
+    torch.save({"actor": state, "metadata": {"scheduler": settings}}, tmp_path / "p.pt")
+    return Policy.load(tmp_path / "p.pt")
+
+
+def test_a_policys_scheduler_settings_fill_the_fields_left_at_default(tmp_path):
+    from switch_app.eval.runtime import policy_scheduler
+    from switch_app.policy.policy import PolicyError
+    from switch_app.scheduler import SchedulerCfg
+
+    pol = _policy_with(tmp_path, {"recovery_B": 24.0, "recovery_B_skills": ["roll_over"], "A": 5})
+    cfg, taken = policy_scheduler(SchedulerCfg(A=4.0), pol)  # A passed by the user: it wins
+    assert (cfg.recovery_B, cfg.recovery_B_skills, cfg.A) == (24.0, ("roll_over",), 4.0)
+    assert taken == {"recovery_B": 24.0, "recovery_B_skills": ("roll_over",)}
+    assert policy_scheduler(SchedulerCfg(), _policy_with(tmp_path, {}))[1] == {}
+    with pytest.raises(
+        PolicyError, match=r"p.pt: metadata 'scheduler': SchedulerCfg has no field 'b'"
+    ):
+        policy_scheduler(SchedulerCfg(), _policy_with(tmp_path, {"b": 20}))
+    with pytest.raises(PolicyError, match=r"metadata 'scheduler': need recovery_B > A"):
+        policy_scheduler(SchedulerCfg(), _policy_with(tmp_path, {"recovery_B": 2.0}))
+
+
+def test_from_checkpoint_runs_the_scheduler_with_the_policys_settings(tmp_path):
+    import shutil
+
+    from switch_app import paths
+    from switch_app.policy.policy import set_scheduler_settings
+
+    ckpt = tmp_path / "checkpoint.pt"
+    shutil.copy(paths.POLICIES_DIR / "default" / "checkpoint.pt", ckpt)
+    set_scheduler_settings(ckpt, {"stall_replans": 5, "drift_lag_s": 1.0})
+    rt = Runtime.from_checkpoint(ckpt, builtin_library())
+    try:
+        assert (rt.scheduler.cfg.stall_replans, rt.scheduler.cfg.drift_lag_s) == (5, 1.0)
+        assert rt.policy_settings == {"stall_replans": 5, "drift_lag_s": 1.0}
+    finally:
+        rt.close()

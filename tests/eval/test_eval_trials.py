@@ -185,6 +185,7 @@ def test_eval_graph_options_reach_the_scheduler(runtime):
     assert report["meta"]["graph"]["hop_height_weight"] == 0.0
     # The library's hash tells a re-authored built-in library from the shipped one.
     assert report["meta"]["library_hash"] == builtin_library().content_hash()
+    assert list(report["meta"]["policy_scheduler"].values()) == [{}]  # no policy, no settings
 
 
 def test_eval_scheduler_options_reach_the_trials_runtime():

@@ -83,3 +83,24 @@ def test_trained_motions_names_the_built_in_library(tmp_path, library_name, want
             pol.trained_motions()
     else:
         assert pol.trained_motions() == want
+
+
+def test_scheduler_settings_are_written_into_the_checkpoint_and_beside_it(tmp_path):
+    import json
+
+    from switch_app.policy.policy import SCHEDULER_KEY, set_scheduler_settings
+
+    path = tmp_path / "checkpoint.pt"
+    _fake_checkpoint(path)
+    (tmp_path / "metadata.json").write_text(json.dumps({"library_name": "builtin-roll"}))
+    set_scheduler_settings(path, {"recovery_B": 24.0, "recovery_B_skills": ("roll_over",)})
+    want = {"recovery_B": 24.0, "recovery_B_skills": ["roll_over"]}
+    assert Policy.load(path).metadata[SCHEDULER_KEY] == want
+    side = json.loads((tmp_path / "metadata.json").read_text())
+    assert side == {"library_name": "builtin-roll", SCHEDULER_KEY: want}
+    before = path.read_bytes()
+    with pytest.raises(PolicyError, match="scheduler setting 'A' = \\{"):
+        set_scheduler_settings(path, {"A": {"nested": 1}})
+    assert path.read_bytes() == before  # refused before anything was written
+    set_scheduler_settings(path, {})
+    assert Policy.load(path).metadata[SCHEDULER_KEY] == {}
