@@ -85,6 +85,8 @@ def policy_scheduler(cfg: SchedulerCfg, policy: Policy) -> tuple[SchedulerCfg, d
     for key, value in wanted.items():
         if key not in known:
             raise PolicyError(f"{where}: SchedulerCfg has no field '{key}'")
+        if isinstance(value, dict):  # planner_cfg: its own fields are not settable here
+            raise PolicyError(f"{where}: '{key}' takes a value or a list, got {value!r}")
         if getattr(cfg, key) == getattr(default, key):
             taken[key] = tuple(value) if isinstance(value, list) else value
     try:

@@ -147,6 +147,8 @@ def test_a_policys_scheduler_settings_fill_the_fields_left_at_default(tmp_path):
         PolicyError, match=r"p.pt: metadata 'scheduler': SchedulerCfg has no field 'b'"
     ):
         policy_scheduler(SchedulerCfg(), _policy_with(tmp_path, {"b": 20}))
+    with pytest.raises(PolicyError, match=r"'planner_cfg' takes a value or a list"):
+        policy_scheduler(SchedulerCfg(), _policy_with(tmp_path, {"planner_cfg": {"top_k": 3}}))
     with pytest.raises(PolicyError, match=r"metadata 'scheduler': need recovery_B > A"):
         policy_scheduler(SchedulerCfg(), _policy_with(tmp_path, {"recovery_B": 2.0}))
 
