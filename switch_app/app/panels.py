@@ -79,7 +79,8 @@ def status_markdown(snap: dict, session_info: dict, events: list[dict]) -> str:
     lines = [
         f"skill **{snap.get('ref_skill', '?')}** · frame {cur.get('frame', snap.get('ref_frame'))}"
         f" · κ {snap.get('kappa', 0)}",
-        f"target **{commanded_skill(sched) or '-'}** · planner `{sched.get('planner', '?')}`",
+        f"target **{commanded_skill(sched) or '-'}** · planner `{sched.get('planner', '?')}`"
+        + (" · **stalled**: the reference leads" if sched.get("stalled") else ""),
         f"E_mpbpe {_num(err.get('mpbpe'))} m · E_mpjpe {_num(err.get('mpjpe'))} rad"
         f" · t {snap.get('t', 0.0):.1f} s",
         f"tick {session_info.get('tick_ms', 0.0):.1f} ms · render "

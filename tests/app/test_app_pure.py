@@ -175,6 +175,10 @@ def test_panel_helpers():
     assert "E-STOP" in mode_badge_html({"mode": "estop"})
     text = status_markdown(snapshot(skill="walk"), {"tick_ms": 3.0, "paused": True}, [])
     assert "**walk**" in text and "paused" in text and "E_mpbpe 0.050" in text
+    assert "stalled" not in text
+    stalled = snapshot(skill="get_up")
+    stalled["scheduler"]["stalled"] = True
+    assert "**stalled**: the reference leads" in status_markdown(stalled, {}, [])
     hist = np.array([[0.0, 1.0, 2.0, 3.0, np.nan, 6.0, 14.0]])
     t, sim, a, b = plot_series(hist, ("sim", "A", "B"))
     assert sim[0] == 0.0 and a[0] == 6.0 and b[0] == 14.0
