@@ -224,12 +224,13 @@ def run_eval(cfg: EvalConfig) -> dict:
     """Run the evaluation, print the table (or JSON), write --out; return the report dict."""
     specs = resolve_policies(cfg)
     library = load_library(specs[0].motions)
-    try:
-        settings = {s.label: _policy_settings(s, cfg.scheduler) for s in specs}
+    try:  # what each policy's workers will run: the flags plus the policy's own settings
+        runs = {s.label: _policy_scheduler(s, cfg.scheduler) for s in specs}
     except PolicyError as e:
         raise SystemExit(f"switch eval: error: {e}") from None
     try:
-        cfg.scheduler.check_skills(library.skill_names)  # here, not in each worker's traceback
+        for scheduler, _ in runs.values():  # here, not in each worker's traceback
+            scheduler.check_skills(library.skill_names)
         plans = make_eval_plans(cfg, skill_lengths(cfg, library))
     except ValueError as e:
         raise SystemExit(f"switch eval: error: {e}") from None
@@ -249,7 +250,7 @@ def run_eval(cfg: EvalConfig) -> dict:
         "graph": dataclasses.asdict(cfg.graph),
         "scheduler": dataclasses.asdict(cfg.scheduler),
         # Settings a policy carries, applied where the flags kept the default (per label).
-        "policy_scheduler": settings,
+        "policy_scheduler": {label: taken for label, (_, taken) in runs.items()},
     }
     report = report_dict(rows, results, meta)
     if cfg.out is not None:
@@ -263,10 +264,10 @@ def run_eval(cfg: EvalConfig) -> dict:
     return report
 
 
-def _policy_settings(spec, scheduler) -> dict:
+def _policy_scheduler(spec: PolicySpec, scheduler: SchedulerCfg) -> tuple[SchedulerCfg, dict]:
     if spec.checkpoint is None:
-        return {}
-    return policy_scheduler(scheduler, Policy.load(Path(spec.checkpoint)))[1]
+        return scheduler, {}
+    return policy_scheduler(scheduler, Policy.load(Path(spec.checkpoint)))
 
 
 def failed_line(results) -> str:

@@ -235,6 +235,21 @@ def test_path_summary_reads_entry_then_segments():
     assert failed_line([]) == "Failed trials (re-run with --only): none"
 
 
+def test_eval_checks_a_policys_own_settings_before_it_runs(tmp_path):
+    """The skill names the workers would run with include the policy's recorded settings."""
+    import shutil
+
+    from switch_app import paths
+    from switch_app.policy import set_scheduler_settings
+
+    ckpt = tmp_path / "checkpoint.pt"
+    shutil.copy(paths.POLICIES_DIR / "default" / "checkpoint.pt", ckpt)
+    set_scheduler_settings(ckpt, {"recovery_B": 24.0, "recovery_B_skills": ["roll_over"]})
+    cfg = parse(["eval", "--policy", str(ckpt), "--motions", "builtin"])
+    with pytest.raises(SystemExit, match=r"recovery_B_skills: unknown skills \['roll_over'\]"):
+        run_eval(cfg)
+
+
 def test_eval_names_an_unknown_recovery_b_skill_before_it_runs():
     cfg = parse(["eval", "--policy", "none", "--scheduler.recovery-B-skills", "rol_over"])
     with pytest.raises(
