@@ -139,6 +139,8 @@ def make_runtime(cfg: AppConfig, library: MotionLibrary, ckpt: Path | None) -> R
         if runtime.policy_settings:
             taken = ", ".join(f"{k}={v}" for k, v in runtime.policy_settings.items())
             print(f"switch-app: scheduler settings from the policy: {taken}", file=sys.stderr)
+        if note := runtime.library_note():
+            print(f"switch-app: note: {note}", file=sys.stderr)
     if cfg.planner != "graph":
         runtime.submit(SetPlanner(cfg.planner))
     return runtime

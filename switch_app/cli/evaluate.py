@@ -46,7 +46,9 @@ from switch_app.eval.report import (
 )
 from switch_app.eval.runtime import policy_scheduler
 from switch_app.eval.trials import PolicySpec, TrialCfg, TrialTask, run_tasks, with_series
+from switch_app.graph.cache import load_or_build
 from switch_app.graph.config import GraphCfg
+from switch_app.graph.planners import commandable_skills
 from switch_app.motion.library import MotionLibrary
 from switch_app.motion.manifest import BUILTIN, load_library
 from switch_app.policy.policy import Policy, PolicyError
@@ -79,7 +81,9 @@ class EvalConfig:
     seed: int = 0
     """Seed of the trial plans (start states, targets, pushes)."""
     skills: str | None = None
-    """Comma-separated skills to start on and command (None: every library skill)."""
+    """Comma-separated skills to start on and command (None: every skill a command reaches
+    from the scheduler's initial skill; on ``builtin-roll`` all but roll_over, which only a
+    recovery enters)."""
     only: str | None = None
     """Comma-separated trials to run, as level:index (``medium:3,hard:41``; None: all): re-run
     the failed trials a run lists, same seed, same plans. Each result's ``paths`` in
@@ -168,11 +172,27 @@ def _draw_plans(cfg: EvalConfig, skill_len: dict[str, int]) -> list[TrialPlan]:
     return make_plans(levels, cfg.trials, cfg.seed, skill_len, push, horizon)
 
 
-def skill_lengths(cfg: EvalConfig, library: MotionLibrary) -> dict[str, int]:
-    """Frames per skill of the library, restricted to --skills."""
+def skill_lengths(
+    cfg: EvalConfig, library: MotionLibrary, scheduler: SchedulerCfg | None = None
+) -> dict[str, int]:
+    """Frames per skill of the library, restricted to --skills.
+
+    Without --skills, to the skills a command reaches (``commandable_skills`` on the trials'
+    graph from ``scheduler``'s initial skill): a trial commanding another one could only fail.
+    """
     lengths = {c.name: c.num_frames for c in library.clips}
     if cfg.skills is None:
-        return lengths
+        scheduler = scheduler or cfg.scheduler
+        graph, _, _ = load_or_build(library, cfg.graph)
+        reach = commandable_skills(graph, scheduler.tau, scheduler.initial_skill)
+        left = [n for n in lengths if n not in reach]
+        if left:
+            print(
+                f"switch eval: no command reaches {left} (recoveries enter them by state): "
+                "left out of the trials; --skills names the skills to run",
+                file=sys.stderr,
+            )
+        return {n: k for n, k in lengths.items() if n in reach}
     names = [s.strip() for s in cfg.skills.split(",") if s.strip()]
     missing = [n for n in names if n not in lengths]
     if missing:
@@ -231,7 +251,8 @@ def run_eval(cfg: EvalConfig) -> dict:
     try:
         for scheduler, _ in runs.values():  # here, not in each worker's traceback
             scheduler.check_skills(library.skill_names)
-        plans = make_eval_plans(cfg, skill_lengths(cfg, library))
+        scheduler = next(iter(runs.values()))[0]
+        plans = make_eval_plans(cfg, skill_lengths(cfg, library, scheduler))
     except ValueError as e:
         raise SystemExit(f"switch eval: error: {e}") from None
     tasks = make_tasks(cfg, specs, plans)

@@ -176,6 +176,23 @@ class Runtime:
                 f"{self.library.skill_names}"
             )
 
+    def library_note(self) -> str | None:
+        """Say so when the library's frames are not the ones the policy was trained on.
+
+        Not an error: the skills match (``_check_skills``), and a clip recorded in MuJoCo
+        (``roll_over``) differs in its last bits between machines, which changes the hash.
+        An edited library changes it too; the policy may then track it worse.
+        """
+        trained = None if self.policy is None else self.policy.metadata.get("library_hash")
+        have = self.library.content_hash()
+        if not trained or trained == have:
+            return None
+        return (
+            f"library '{self.library.name}' here has sha256 {have[:8]}, {self.policy.source} "
+            f"was trained on {trained[:8]}: an edited library, or frames recorded in MuJoCo "
+            "on another machine (roll_over), which differ in the last bits"
+        )
+
     # --- commands ------------------------------------------------------------------------
     def submit(self, command: Command) -> None:
         """Queue a command; it is applied at the next tick boundary (thread-safe).

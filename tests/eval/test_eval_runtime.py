@@ -14,6 +14,8 @@ import pytest
 
 from switch_app.eval.runtime import EStop, Push, Runtime, SwitchSkill
 from switch_app.motion.builtin import builtin_library
+from switch_app.motion.manifest import load_library
+from switch_app.policy.policy import Policy
 
 
 @pytest.fixture(scope="module")
@@ -162,9 +164,36 @@ def test_from_checkpoint_runs_the_scheduler_with_the_policys_settings(tmp_path):
     ckpt = tmp_path / "checkpoint.pt"
     shutil.copy(paths.POLICIES_DIR / "default" / "checkpoint.pt", ckpt)
     set_scheduler_settings(ckpt, {"stall_replans": 5, "drift_lag_s": 1.0})
-    rt = Runtime.from_checkpoint(ckpt, builtin_library())
+    rt = Runtime.from_checkpoint(ckpt, load_library(Policy.load(ckpt).trained_motions()))
     try:
         assert (rt.scheduler.cfg.stall_replans, rt.scheduler.cfg.drift_lag_s) == (5, 1.0)
         assert rt.policy_settings == {"stall_replans": 5, "drift_lag_s": 1.0}
     finally:
         rt.close()
+
+
+def test_a_library_other_than_the_trained_one_is_noted(tmp_path, runtime):
+    """Same skills, other frames (an edited clip, or roll_over recorded on another machine):
+    the runtime runs, and says so."""
+    import shutil
+
+    import torch
+
+    from switch_app import paths
+
+    ckpt = tmp_path / "checkpoint.pt"
+    shutil.copy(paths.POLICIES_DIR / "default" / "checkpoint.pt", ckpt)
+    library = load_library(Policy.load(ckpt).trained_motions())
+    saved = torch.load(ckpt, weights_only=True)
+    saved["metadata"]["library_hash"] = library.content_hash()
+    torch.save(saved, ckpt)
+    rt = Runtime.from_checkpoint(ckpt, library)
+    try:
+        assert rt.library_note() is None
+        rt.policy.metadata["library_hash"] = "0" * 64
+        note = rt.library_note()
+        assert f"{library.content_hash()[:8]}" in note and "00000000" in note
+        assert str(ckpt) in note
+    finally:
+        rt.close()
+    assert runtime.library_note() is None  # no policy, nothing to compare
