@@ -177,10 +177,13 @@ def skill_lengths(
 ) -> dict[str, int]:
     """Frames per skill of the library, restricted to --skills.
 
-    Without --skills, to the skills a command reaches (``commandable_skills`` on the trials'
-    graph from ``scheduler``'s initial skill): a trial commanding another one could only fail.
+    Without --skills, level trials keep to the skills a command reaches
+    (``commandable_skills`` on the trials' graph from ``scheduler``'s initial skill): a trial
+    commanding another one could only fail.
     """
     lengths = {c.name: c.num_frames for c in library.clips}
+    if cfg.skills is None and cfg.scenario == "push-recovery":
+        return lengths  # the push plans name one skill (--recovery.skill), checked by them
     if cfg.skills is None:
         scheduler = scheduler or cfg.scheduler
         graph, _, _ = load_or_build(library, cfg.graph)
