@@ -42,7 +42,7 @@ def test_the_policys_own_built_in_library_is_the_default():
     from switch_app.cli.app import load_policy_checked
 
     assert load_policy_checked(None) == "builtin"
-    assert load_policy_checked(resolve_policy("default")) == "builtin"  # v29: seven skills
+    assert load_policy_checked(resolve_policy("default")) == "builtin-roll"  # v66: roll_over too
     assert load_policy_checked(resolve_policy("default"), "lib") == "lib"
     # learning_check was trained on a synthetic library folder: it has to be named.
     with pytest.raises(SystemExit, match="'stand_walk', which is not built in"):

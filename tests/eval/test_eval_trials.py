@@ -116,17 +116,17 @@ def test_eval_runs_policies_on_the_built_in_library_they_were_trained_on(tmp_pat
 
     default = "policies/default/checkpoint.pt"
     ckpt = torch.load(default, weights_only=True)
-    ckpt["metadata"]["library_name"] = "builtin-roll"
-    torch.save(ckpt, tmp_path / "roll.pt")
+    ckpt["metadata"]["library_name"] = "builtin"  # the shipped v66 is builtin-roll's
+    torch.save(ckpt, tmp_path / "seven.pt")
     assert {s.motions for s in resolve_policies(EvalConfig(policy=(default, "none")))} == {
-        "builtin"
+        "builtin-roll"
     }
-    roll = resolve_policies(EvalConfig(policy=(str(tmp_path / "roll.pt"),)))
-    assert roll[0].motions == "builtin-roll"
-    named = EvalConfig(policy=(str(tmp_path / "roll.pt"),), motions="builtin")
-    assert resolve_policies(named)[0].motions == "builtin"  # --motions wins
+    seven = resolve_policies(EvalConfig(policy=(str(tmp_path / "seven.pt"),)))
+    assert seven[0].motions == "builtin"
+    named = EvalConfig(policy=(str(tmp_path / "seven.pt"),), motions="builtin-roll")
+    assert resolve_policies(named)[0].motions == "builtin-roll"  # --motions wins
     with pytest.raises(SystemExit, match="different libraries.*--motions"):
-        resolve_policies(EvalConfig(policy=(default, str(tmp_path / "roll.pt"))))
+        resolve_policies(EvalConfig(policy=(default, str(tmp_path / "seven.pt"))))
 
 
 def test_eval_recorded_metrics_match_the_envs_own_errors(runtime):
@@ -244,9 +244,9 @@ def test_eval_checks_a_policys_own_settings_before_it_runs(tmp_path):
 
     ckpt = tmp_path / "checkpoint.pt"
     shutil.copy(paths.POLICIES_DIR / "default" / "checkpoint.pt", ckpt)
-    set_scheduler_settings(ckpt, {"recovery_B": 24.0, "recovery_B_skills": ["roll_over"]})
-    cfg = parse(["eval", "--policy", str(ckpt), "--motions", "builtin"])
-    with pytest.raises(SystemExit, match=r"recovery_B_skills: unknown skills \['roll_over'\]"):
+    set_scheduler_settings(ckpt, {"recovery_B": 24.0, "recovery_B_skills": ["rol_over"]})
+    cfg = parse(["eval", "--policy", str(ckpt)])
+    with pytest.raises(SystemExit, match=r"recovery_B_skills: unknown skills \['rol_over'\]"):
         run_eval(cfg)
 
 
@@ -256,3 +256,22 @@ def test_eval_names_an_unknown_recovery_b_skill_before_it_runs():
         SystemExit, match=r"error: scheduler.recovery_B_skills: unknown skills \['rol_over'\]"
     ):
         run_eval(cfg)
+
+
+def test_eval_plans_only_the_skills_a_command_reaches(capsys):
+    """On builtin-roll no path reaches roll_over (it starts face down): without --skills the
+    trials leave it out and say so; named, it is run. builtin's seven are all reachable."""
+    from switch_app.cli.evaluate import skill_lengths
+    from switch_app.motion.manifest import load_library
+
+    roll = load_library("builtin-roll")
+    lengths = skill_lengths(parse(["eval", "--motions", "builtin-roll"]), roll)
+    assert list(lengths) == [n for n in roll.skill_names if n != "roll_over"]
+    assert "no command reaches ['roll_over']" in capsys.readouterr().err
+    push = parse(["eval", "--motions", "builtin-roll", "--scenario", "push-recovery"])
+    assert list(skill_lengths(push, roll)) == list(roll.skill_names)  # plans name kick only
+    named = skill_lengths(parse(["eval", "--skills", "roll_over,stand"]), roll)
+    assert list(named) == ["roll_over", "stand"]
+    seven = builtin_library()
+    assert list(skill_lengths(parse(["eval"]), seven)) == list(seven.skill_names)
+    assert capsys.readouterr().err == ""
