@@ -9,6 +9,7 @@ the hold after the switch long enough to play the commanded skill to its end.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from switch_app import paths
@@ -60,3 +61,47 @@ def test_default_policy_gets_up_from_lying_and_stands():
     # A robot lagging its reference in the rise counts as fallen; then it must have stood up
     # (a policy that keeps up has no fall to stand up from: stood_up is False for it).
     assert result.falls == 0 or result.stood_up
+
+
+FACE_DOWN_S = 40.0
+"""Sim seconds a face-down robot gets to stand: v66 stood after 22-38 s from each of the first
+10 face-down training states (session 24); v29, with no roll, from 1 of them."""
+
+
+def test_default_policy_gets_up_from_face_down_through_roll_over():
+    """Dropped face down while standing: e-stop, damping, then a recovery plan through
+    roll_over and get_up, and the robot stands again, through the live runtime."""
+    from scipy.spatial.transform import Rotation
+
+    from switch_app.eval.runtime import Runtime
+    from switch_app.sim.fallen import load_fallen_states
+
+    library_ = library()
+    if "roll_over" not in library_.skill_names:
+        pytest.skip(f"the default policy's library ({MOTIONS}) has no roll_over")
+    states = load_fallen_states(paths.REPO_ROOT / "robots" / "g1" / "fallen_states.npz")
+    forward = Rotation.from_quat(states.qpos[:, [4, 5, 6, 3]]).apply([1.0, 0.0, 0.0])
+    face_down = np.flatnonzero(forward[:, 2] < -0.7)[:3]  # pelvis x axis pointing at the floor
+    assert len(face_down) == 3
+    rt = Runtime.from_checkpoint(DEFAULT, library_)
+    stood, first_plans = [], []
+    try:
+        for i in face_down:
+            rt.start_at("stand", 0)
+            rt.env.set_state(np.array([0]), states.qpos[i][None], np.zeros((1, 35)))
+            plans, up = [], None
+            while rt.t < FACE_DOWN_S and up is None:
+                snap = rt.tick()
+                plans += [
+                    [s[0] for s in e["segments"]]
+                    for e in snap["events"]
+                    if e["type"] == "path_installed" and e.get("trigger") == "recovery"
+                ]
+                if rt.t > 5.0 and snap["qpos"][2] > 0.6 and snap["ref_skill"] == "stand":
+                    up = rt.t
+            first_plans.append(plans[0] if plans else None)
+            stood.append(up)
+    finally:
+        rt.close()
+    assert all(p is not None and p[:2] == ["roll_over", "get_up"] for p in first_plans), first_plans
+    assert sum(t is not None for t in stood) >= 2, stood
