@@ -254,7 +254,7 @@ def run_eval(cfg: EvalConfig) -> dict:
     try:
         for scheduler, _ in runs.values():  # here, not in each worker's traceback
             scheduler.check_skills(library.skill_names)
-        scheduler = next(iter(runs.values()))[0]
+        scheduler = next(iter(runs.values()))[0]  # one plan set for all: side by side
         plans = make_eval_plans(cfg, skill_lengths(cfg, library, scheduler))
     except ValueError as e:
         raise SystemExit(f"switch eval: error: {e}") from None
