@@ -31,6 +31,7 @@ import tyro
 from switch_app.graph import load_or_build, path_usage
 from switch_app.motion.library import MotionLibrary
 from switch_app.motion.manifest import load_library
+from switch_app.policy.policy import SCHEDULER_KEY
 from switch_app.train.checkpoint import CheckpointError
 from switch_app.train.config import PRESETS, AblationCfg, TrainConfig
 from switch_app.train.export import export_onnx
@@ -173,6 +174,11 @@ def run_train(cmd: TrainCommandConfig) -> dict:
             runner.load(state)
         elif cmd.init_from is not None:
             runner.init_from(cmd.init_from)
+            if taken := runner.metadata.get(SCHEDULER_KEY):
+                print(
+                    f"switch train: scheduler settings from {cmd.init_from}: {taken}",
+                    file=sys.stderr,
+                )
         result = runner.learn(cmd.stop_at)
     except CheckpointError as e:
         raise SystemExit(f"switch train: error: {e}") from None

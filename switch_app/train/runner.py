@@ -30,6 +30,7 @@ from rsl_rl.modules import GaussianDistribution
 from tqdm import tqdm
 
 from switch_app.motion.library import MotionLibrary
+from switch_app.policy.policy import SCHEDULER_KEY
 from switch_app.reference.frame import FrameTable
 from switch_app.reference.players import TrajectoryPlayer
 from switch_app.sim.env import TrackingEnv
@@ -454,7 +455,9 @@ class Runner:
         the learning rate it ended at; the optimiser's moments, counters, sampler and curricula
         start afresh.
         The motions may differ (an edited library); the robot and interfaces must match.
-        The source is recorded in the metadata as ``init_from``.
+        The source is recorded in the metadata as ``init_from``, and the scheduler settings it
+        carries (``policy.set_scheduler_settings``) are this run's too: a fine-tune of the
+        shipped policy runs with the shipped settings (``set_scheduler_settings`` changes them).
         """
         ckpt = ckpt_io.load_checkpoint(path)
         ckpt_io.check_compatible(ckpt, Path(path), self.metadata, WARM_START_FIELDS)
@@ -478,6 +481,8 @@ class Runner:
             "library_hash": meta.get("library_hash", ""),
             "init_from": meta.get("init_from"),  # a chain of warm starts stays traceable
         }
+        if SCHEDULER_KEY in meta:  # the settings the source runs with go on with its weights
+            self.metadata[SCHEDULER_KEY] = meta[SCHEDULER_KEY]
 
     def _set_action_std(self, std: float) -> None:
         """Set every action dimension's std of the actor's Gaussian to ``std``."""

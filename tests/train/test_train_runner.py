@@ -379,3 +379,27 @@ def test_a_warm_std_replaces_the_sources_action_std_and_is_what_the_anchor_holds
     runner.close()
     with pytest.raises(ValueError, match="warm_std must be > 0"):
         replace(tiny_cfg(iterations=1), warm_std=0.0)
+
+
+def test_a_warm_start_keeps_the_scheduler_settings_its_source_carries(trained, library, tmp_path):
+    """A fine-tune of a policy with recorded settings (the shipped one: recovery_B in
+    roll_over) writes checkpoints that run with them, not with SchedulerCfg's defaults."""
+    import shutil
+
+    from switch_app.policy.policy import Policy, set_scheduler_settings
+
+    _, _, src = trained
+    source = tmp_path / "source.pt"
+    shutil.copy(src / POLICY_FILE, source)
+    set_scheduler_settings(source, {"recovery_B": 24.0, "stall_replans": 5})
+    out = tmp_path / "run"
+    runner = Runner(tiny_cfg(iterations=1), library, TINY_EDGES, out)
+    runner.init_from(source)
+    runner.learn()
+    runner.close()
+    saved = Policy.load(out / POLICY_FILE).metadata["scheduler"]
+    assert saved == {"recovery_B": 24.0, "stall_replans": 5}
+    plain = Runner(tiny_cfg(iterations=1), library, TINY_EDGES, tmp_path / "plain")
+    plain.init_from(src / POLICY_FILE)  # a source without settings gives a run without them
+    assert "scheduler" not in plain.metadata
+    plain.close()
