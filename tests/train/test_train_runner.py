@@ -168,6 +168,14 @@ def test_onnx_export_matches_the_actor(trained, tmp_path):
         z = actor(TensorDict({"actor": torch.from_numpy(x)}, batch_size=[3])).numpy()
     np.testing.assert_allclose(y, z, atol=1e-4)
     assert (tmp_path / "metadata.json").exists()
+    # The runtime takes the file as fresh for this checkpoint: same metadata in the model.
+    from switch_app.eval.runtime import _fresh_onnx
+    from switch_app.policy.policy import Policy, onnx_metadata
+
+    policy = Policy.load(trained[2] / POLICY_FILE)
+    assert onnx_metadata(path)["env_steps"] == policy.metadata["env_steps"]
+    before = path.stat().st_mtime_ns
+    assert _fresh_onnx(policy, path) == path and path.stat().st_mtime_ns == before
 
 
 def test_append_row_widens_the_header_for_new_columns(tmp_path):
