@@ -425,6 +425,9 @@ class Runner:
         diff = ckpt_io.first_difference(ckpt["config"], to_primitive(self.cfg), "config")
         if diff:
             print(f"note: resuming with a changed config ({diff})", file=sys.stderr)
+        for key in ("init_from", SCHEDULER_KEY):  # what the run's start recorded goes on
+            if key in ckpt["metadata"]:
+                self.metadata[key] = ckpt["metadata"][key]
         alg = self.alg
         alg.get_policy().load_state_dict(ckpt["actor"])
         alg.critic.load_state_dict(ckpt["critic"])

@@ -407,6 +407,12 @@ def test_a_warm_start_keeps_the_scheduler_settings_its_source_carries(trained, l
     runner.close()
     saved = Policy.load(out / POLICY_FILE).metadata["scheduler"]
     assert saved == {"recovery_B": 24.0, "stall_replans": 5}
+    resumed = Runner(tiny_cfg(iterations=2), library, TINY_EDGES, out)
+    resumed.load(out / TRAIN_STATE)  # a resumed run keeps what its warm start recorded
+    resumed.learn()
+    resumed.close()
+    meta = Policy.load(out / POLICY_FILE).metadata
+    assert meta["scheduler"] == saved and meta["init_from"]["path"] == str(source)
     plain = Runner(tiny_cfg(iterations=1), library, TINY_EDGES, tmp_path / "plain")
     plain.init_from(src / POLICY_FILE)  # a source without settings gives a run without them
     assert "scheduler" not in plain.metadata
