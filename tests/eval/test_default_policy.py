@@ -71,17 +71,16 @@ FACE_DOWN_S = 40.0
 def test_default_policy_gets_up_from_face_down_through_roll_over():
     """Dropped face down while standing: e-stop, damping, then a recovery plan through
     roll_over and get_up, and the robot stands again, through the live runtime."""
-    from scipy.spatial.transform import Rotation
-
     from switch_app.eval.runtime import Runtime
+    from switch_app.eval.trials import landing
     from switch_app.sim.fallen import load_fallen_states
 
     library_ = library()
     if "roll_over" not in library_.skill_names:
         pytest.skip(f"the default policy's library ({MOTIONS}) has no roll_over")
     states = load_fallen_states(paths.REPO_ROOT / "robots" / "g1" / "fallen_states.npz")
-    forward = Rotation.from_quat(states.qpos[:, [4, 5, 6, 3]]).apply([1.0, 0.0, 0.0])
-    face_down = np.flatnonzero(forward[:, 2] < -0.7)[:3]  # pelvis x axis pointing at the floor
+    front = [landing(q) == "front" for q in states.qpos[:, 3:7]]  # as push-recovery counts
+    face_down = np.flatnonzero(front)[:3]
     assert len(face_down) == 3
     rt = Runtime.from_checkpoint(DEFAULT, library_)
     stood, first_plans = [], []
