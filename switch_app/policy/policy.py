@@ -117,8 +117,6 @@ class Policy:
 
     def export_onnx(self, path: Path) -> Path:
         """Write the actor to ONNX with the metadata as model properties (atomic)."""
-        import onnx
-
         path = Path(path)
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
         torch.onnx.export(
@@ -130,11 +128,7 @@ class Policy:
             dynamic_axes={"obs": {0: "batch"}, "actions": {0: "batch"}},
             dynamo=False,
         )
-        model = onnx.load(str(tmp))
-        for k, v in self.metadata.items():
-            p = model.metadata_props.add()
-            p.key, p.value = str(k), json.dumps(v)
-        onnx.save(model, str(tmp))
+        write_onnx_metadata(tmp, self.metadata)
         os.replace(tmp, path)
         return path
 
@@ -177,6 +171,21 @@ def set_scheduler_settings(path: Path, settings: dict) -> None:
         meta[SCHEDULER_KEY] = plain
         with atomic_write(side, "w") as fh:
             fh.write(json.dumps(meta, indent=2) + "\n")
+
+
+def write_onnx_metadata(path: Path, metadata: dict) -> None:
+    """Store ``metadata`` in the ONNX model at ``path`` as JSON model properties, in place.
+
+    What ``onnx_metadata`` reads back; the runtime tells a stale export by its ``iteration``
+    and ``env_steps``.
+    """
+    import onnx
+
+    model = onnx.load(str(path))
+    for key, value in metadata.items():
+        prop = model.metadata_props.add()
+        prop.key, prop.value = str(key), json.dumps(value)
+    onnx.save(model, str(path))
 
 
 def onnx_metadata(path: Path) -> dict:

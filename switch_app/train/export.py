@@ -13,13 +13,13 @@ import io
 import json
 from pathlib import Path
 
-import onnx
 import torch
 from rsl_rl.models import MLPModel
 from rsl_rl.modules import GaussianDistribution
 from tensordict import TensorDict
 
 from switch_app.atomic import atomic_write
+from switch_app.policy.policy import write_onnx_metadata
 from switch_app.train.checkpoint import load_checkpoint
 
 
@@ -61,14 +61,9 @@ def export_onnx(checkpoint: Path, out: Path) -> Path:
             external_data=False,  # one self-contained file (the tmp name must not leak)
         )
     meta = {**ckpt["metadata"], "iteration": ckpt["iteration"], "env_steps": ckpt["env_steps"]}
-    # The metadata goes into the model too, as Policy.export_onnx writes it: the runtime tells
-    # a stale export by its iteration and step count (without them it exported anew, over a
-    # committed policy.onnx).
-    model = onnx.load(str(tmp))
-    for key, value in meta.items():
-        prop = model.metadata_props.add()
-        prop.key, prop.value = str(key), json.dumps(value)
-    onnx.save(model, str(tmp))
+    # In the model too, as Policy.export_onnx writes it: without it the runtime took the file
+    # for stale and exported anew, over a committed policy.onnx.
+    write_onnx_metadata(tmp, meta)
     tmp.replace(out)
     with atomic_write(out.parent / "metadata.json", "w") as fh:
         fh.write(json.dumps(meta, indent=2) + "\n")
