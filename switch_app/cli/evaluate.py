@@ -273,6 +273,8 @@ def run_eval(cfg: EvalConfig) -> dict:
         "policies": [dataclasses.asdict(s) for s in specs],
         "graph": dataclasses.asdict(cfg.graph),
         "scheduler": dataclasses.asdict(cfg.scheduler),
+        # The trial's horizons and thresholds: a push report's count depends on its horizon.
+        "trial": dataclasses.asdict(cfg.trial),
         # Settings a policy carries, applied where the flags kept the default (per label).
         "policy_scheduler": {label: taken for label, (_, taken) in runs.items()},
     }

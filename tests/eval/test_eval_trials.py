@@ -95,6 +95,7 @@ def test_eval_cli_push_recovery_runs_both_modes(tmp_path, capsys):
     args += ["--trial.recovery-horizon-s", "0.4", "--recovery.at", "0.1", "0.2", *TINY_ARGS]
     report = run_eval(parse([*args, "--out", str(tmp_path)]))
     assert [r["mode"] for r in report["rows"]] == ["scheduler", "none"]
+    assert report["meta"]["trial"]["recovery_horizon_s"] == 0.4  # a count's horizon is kept
     assert "| recovery |" in capsys.readouterr().out
     assert (tmp_path / "table.md").exists()
     report = run_eval(parse([*args, "--recovery-modes", "scheduler"]))
