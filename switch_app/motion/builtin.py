@@ -208,7 +208,7 @@ def stand() -> MotionClip:
 
 
 def walk() -> MotionClip:
-    """Build four slow steps forward (0.15 m apart) with quasi-static weight shifts, ~8 s."""
+    """Build four slow steps forward (0.15 m apart) with quasi-static weight shifts, ~13 s."""
     tl = Timeline(standing_channels())
     q0, p0 = tl.value("joints"), tl.value("pelvis")
     tl.wait(0.3)
@@ -258,7 +258,7 @@ KICK_EXTEND_S = 0.8
 
 
 def kick() -> MotionClip:
-    """Build a slow right front kick from a balanced left stance: chamber, extend, ~6 s."""
+    """Build a slow right front kick from a balanced left stance: chamber, extend, ~7.6 s."""
     tl = Timeline(standing_channels())
     q0, p0, rest = tl.value("joints"), tl.value("pelvis"), tl.value("rfoot")
     guard = arms(arms(q0, "l", *KICK_GUARD[0]), "r", *KICK_GUARD[1])
@@ -312,7 +312,7 @@ def kungfu() -> MotionClip:
 
 
 def dance() -> MotionClip:
-    """Build a dance: side-to-side sways with arm waves, then a forward toe tap, 9 s."""
+    """Build a dance: side-to-side sways with arm waves, then a forward toe tap, ~12.7 s."""
     tl = Timeline(standing_channels())
     q0, p0 = tl.value("joints"), tl.value("pelvis")
     dip = p0 - [0, 0, 0.04, 0, 0, 0]
@@ -665,7 +665,7 @@ LIE_BACK_TIME = 1.8
 
 
 def get_up(lying: MotionClip | None = None) -> MotionClip:
-    """Build get_up from lying on the back: sit up, knees up, crouch, rise, ~14 s.
+    """Build get_up from lying on the back: sit up, knees up, crouch, rise, ~15 s.
 
     It starts from the lying pose of a lie_down that sits like get_up (SIT_BACK, SIT_PITCH).
     The built-in lie_down sits more upright (LIE_DOWN_SIT_*) and so lies 5 cm further back
