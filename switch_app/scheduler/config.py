@@ -83,6 +83,18 @@ class SchedulerCfg:
     Off by default because it helps one policy and costs the other on session 15's 44
     lie_down trials: v42 25 -> 37 of 44, v29 41 -> 37 (the reference led a robot that sat
     early in lie_down's squat into e-stops)."""
+    drift_window_s: float | None = 1.0
+    """Drift replans enter only frames of the tracked skill within this many seconds of the
+    tracked frame (and from there plan on as usual); only when none of those is below B do
+    they look at every frame. None: every frame (the paper's rule). The policy is trained on
+    references that play on and never jump, and a drift replan re-enters the reference at
+    the frame nearest the robot's state, placed on its root, often another skill's or one 2-6
+    s further on: lie_down 56 -> 163, walk 90 -> 397, kick 48 -> 280. Without drift replans
+    19 of v66's 45 failed level trials (seeds 0-4) pass, but 10 others fail on seeds 0-1
+    (284 -> 279 of 300); with a 1 s window 13 of the 45 pass and 8 of those 10 still do
+    (windows of 0, 0.25, 0.5 s: 19 / 16 / 14 pass, 0 / 4 / 7 still do). On seeds it was not
+    chosen on, 5-9, v66 passed 710 of 750 level trials with the 1 s window and 694 without
+    it (None), more on each of the five seeds (session 28)."""
     stall_replans: int = 3
     """A robot is stalled when this many drift replans in a row attach it within
     ``stall_frames`` of the previous one's entry, in the same skill; while stalled, drift
@@ -203,6 +215,8 @@ class SchedulerCfg:
             )
         if self.drift_lag_s < 0:
             raise ValueError(f"need drift_lag_s >= 0 (got {self.drift_lag_s})")
+        if self.drift_window_s is not None and self.drift_window_s < 0:
+            raise ValueError(f"need drift_window_s >= 0 or None (got {self.drift_window_s})")
         if self.recovery_B is not None and self.recovery_B <= self.A:
             raise ValueError(f"need recovery_B > A (got {self.recovery_B}, A={self.A})")
         if self.recovery_rewind_still < 0:

@@ -135,6 +135,10 @@ class EntryPlanner:
         if cfg.max_entry_tilt_gap is not None and req.robot_gravity is not None:
             gap = tilt_gap(self.root_gravity, req.robot_gravity)
             gates.insert(0, eligible & (gap <= cfg.max_entry_tilt_gap))
+        if req.trigger == "drift" and cfg.drift_window_s is not None:
+            near = self._near_tracked(req.current, cfg.drift_window_s)
+            if near is not None:  # stay near the tracked frame if any such frame is in reach
+                gates = [g & near for g in gates] + gates
         if req.trigger == "recovery" and self.still is not None:
             gates = [g & self.still for g in gates] + gates  # at rest like the robot, if any
         for mask in gates:  # tilted like the robot if any such frame is below the limit
@@ -161,6 +165,18 @@ class EntryPlanner:
         settle = cfg.recovery_settle_steps if req.trigger == "recovery" else cfg.settle_steps
         track = self._layout(plan, target, start, c, settle=settle)
         return PlanResult(dec, track, two_stage, 1e3 * (time.perf_counter() - t0))
+
+    def _near_tracked(self, node: int, window_s: float) -> np.ndarray | None:
+        """(F,) bool: frames of ``node``'s skill within ``window_s`` of it (None: no frame)."""
+        t = self.table
+        if not 0 <= node < t.num_frames:  # nothing tracked, or on a buffer
+            return None
+        k = int(t.skill_of[node])
+        lo, hi = int(t.skill_start[k]), int(t.skill_start[k] + t.skill_len[k])
+        w = int(round(window_s * t.library.fps))
+        near = np.zeros(t.num_frames, dtype=bool)
+        near[max(lo, node - w) : min(hi, node + w + 1)] = True
+        return near
 
     def _rewind_still(self, plan: Plan) -> Plan:
         """Move an entry back to the first frame of the still stretch it lies in (if any).

@@ -243,8 +243,8 @@ def test_start_at_is_used_by_the_next_reset_only():
 
 @pytest.mark.parametrize("planner", PLANNERS)
 def test_drift_on_the_commanded_skill_goes_on_with_it(planner):
-    """Drifting mid-walk (walk commanded and reached) re-attaches to the nearest walk frame
-    (the same gait phase, possibly a cycle later); it neither restarts walk from its prefix
+    """Drifting mid-walk (walk commanded and reached) re-attaches to a walk frame near the
+    one tracked (``drift_window_s``); it neither restarts walk from its prefix
     through another skill nor e-stops, although the joint-velocity error alone puts every
     frame beyond B by the paper's plain d."""
     rng = np.random.default_rng(3)
@@ -262,6 +262,36 @@ def test_drift_on_the_commanded_skill_goes_on_with_it(planner):
     assert path["segments"][0][1] > 80 and path["target"].startswith("walk[")
     c.run(5)
     assert s.mode == "tracking"
+
+
+@pytest.mark.parametrize("window", [1.0, None])
+def test_drift_replans_stay_near_the_tracked_frame(window):
+    """Drifting mid-walk with drift_window_s (default 1 s), the drift replan re-enters walk
+    within 1 s of the frame it tracked; with the window off (None, the paper's rule), J's V*
+    pulls most such entries a whole step cycle or more ahead (walk 150 -> 412-452)."""
+    jumps = []
+    for seed in range(1, 6):
+        rng = np.random.default_rng(seed)
+        s = make_scheduler(initial_skill="walk", drift_window_s=window)
+        c = Clock(s)
+        c.run(150)
+        tracked = s.snapshot()["current"]["frame"]
+        for _ in range(3):  # sim ~ 7.5 > A, as in the test above
+            c.tick(noisy(state_of(s.current()), rng, q=0.25, qd=1.0))
+        drift = [e for e in c.of("path_installed") if e["trigger"] == "drift"]
+        assert len(drift) == 1 and not c.of("estop")
+        assert drift[0]["entry"]["skill"] == "walk"
+        jumps.append(abs(drift[0]["entry"]["frame"] - tracked))
+    fps = builtin_setup()[1].library.fps
+    if window is None:
+        assert sum(j > fps for j in jumps) >= 3
+    else:
+        assert max(jumps) <= round(window * fps)
+
+
+def test_drift_window_must_not_be_negative():
+    with pytest.raises(ValueError, match="drift_window_s"):
+        make_scheduler(drift_window_s=-0.5)
 
 
 def _get_up_lift_off() -> tuple[int, int]:
@@ -320,13 +350,14 @@ def test_a_robot_stalled_in_one_place_is_led_on():
         runs[n] = (_drift_installs(c), c.of("stalled"), c.sched.snapshot())
         assert not c.of("estop")
     drift, stalled, snap = runs[3]
-    assert [e["entry"]["frame"] for e in drift] == [seated] * 3
+    entries = [e["entry"]["frame"] for e in drift]  # the seat's still frames (514-531)
+    assert len(entries) == 3 and len(set(entries)) == 1 and abs(entries[0] - seated) <= 25
     assert len(stalled) == 1 and stalled[0]["t"] == drift[-1]["t"]
-    assert [stalled[0][k] for k in ("skill", "frame", "replans")] == ["get_up", seated, 3]
+    assert [stalled[0][k] for k in ("skill", "frame", "replans")] == ["get_up", entries[0], 3]
     assert snap["stalled"] and snap["current"]["frame"] > seated + 60  # led on, not pulled back
     drift_off, stalled_off, snap_off = runs[0]
     assert len(drift_off) > len(drift) and not stalled_off and not snap_off["stalled"]
-    assert snap_off["current"]["frame"] < seated + 40
+    assert snap_off["current"]["frame"] < seated + 60  # pulled back to the seat each time
 
 
 def test_a_command_ends_a_stall():
