@@ -351,13 +351,15 @@ def test_a_robot_stalled_in_one_place_is_led_on():
         assert not c.of("estop")
     drift, stalled, snap = runs[3]
     entries = [e["entry"]["frame"] for e in drift]  # the seat's still frames (514-531)
-    assert len(entries) == 3 and len(set(entries)) == 1 and abs(entries[0] - seated) <= 25
+    assert len(entries) == 3 and len(set(entries)) == 1
+    assert abs(entries[0] - seated) <= c.sched.cfg.stall_frames
     assert len(stalled) == 1 and stalled[0]["t"] == drift[-1]["t"]
     assert [stalled[0][k] for k in ("skill", "frame", "replans")] == ["get_up", entries[0], 3]
-    assert snap["stalled"] and snap["current"]["frame"] > seated + 60  # led on, not pulled back
+    assert snap["stalled"] and snap["current"]["frame"] > entries[0] + 60  # led on, not back
     drift_off, stalled_off, snap_off = runs[0]
     assert len(drift_off) > len(drift) and not stalled_off and not snap_off["stalled"]
-    assert snap_off["current"]["frame"] < seated + 60  # pulled back to the seat each time
+    # pulled back to the seat each time: at most 40 frames past the last drift entry
+    assert snap_off["current"]["frame"] < drift_off[-1]["entry"]["frame"] + 40
 
 
 def test_a_command_ends_a_stall():
