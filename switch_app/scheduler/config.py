@@ -23,8 +23,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Literal, get_args
 
 from switch_app.graph.planners import PlannerCfg
+
+WindowTrigger = Literal["drift", "command", "approaching_end"]
+"""Triggers ``SchedulerCfg.drift_window_triggers`` may name (replans with a tracked frame)."""
+WINDOW_TRIGGERS: tuple[str, ...] = get_args(WindowTrigger)
 
 
 @dataclass(frozen=True)
@@ -95,6 +100,12 @@ class SchedulerCfg:
     (windows of 0, 0.25, 0.5 s: 19 / 16 / 14 pass, 0 / 4 / 7 still do). On seeds it was not
     chosen on, 5-9, v66 passed 710 of 750 level trials with the 1 s window and 694 without
     it (None), more on each of the five seeds (session 28)."""
+    drift_window_triggers: tuple[WindowTrigger, ...] = ("drift",)
+    """Triggers whose entry ``drift_window_s`` limits: ``drift``, ``command``,
+    ``approaching_end``. A command replan re-enters the reference at the frame nearest the
+    robot's state too, and from there plans to the commanded skill; with ``command`` here
+    that entry also stays within the window of the tracked frame (if any such frame is below
+    B), so the path to the new skill starts where the robot is in the motion it tracks."""
     stall_replans: int = 3
     """A robot is stalled when this many drift replans in a row attach it within
     ``stall_frames`` of the previous one's entry, in the same skill; while stalled, drift
@@ -217,6 +228,12 @@ class SchedulerCfg:
             raise ValueError(f"need drift_lag_s >= 0 (got {self.drift_lag_s})")
         if self.drift_window_s is not None and self.drift_window_s < 0:
             raise ValueError(f"need drift_window_s >= 0 or None (got {self.drift_window_s})")
+        bad = set(self.drift_window_triggers) - set(WINDOW_TRIGGERS)
+        if bad:
+            raise ValueError(
+                f"drift_window_triggers: unknown trigger(s) {sorted(bad)}; "
+                f"expected some of {WINDOW_TRIGGERS}"
+            )
         if self.recovery_B is not None and self.recovery_B <= self.A:
             raise ValueError(f"need recovery_B > A (got {self.recovery_B}, A={self.A})")
         if self.recovery_rewind_still < 0:

@@ -135,7 +135,7 @@ class EntryPlanner:
         if cfg.max_entry_tilt_gap is not None and req.robot_gravity is not None:
             gap = tilt_gap(self.root_gravity, req.robot_gravity)
             gates.insert(0, eligible & (gap <= cfg.max_entry_tilt_gap))
-        if req.trigger == "drift" and cfg.drift_window_s is not None:
+        if req.trigger in cfg.drift_window_triggers and cfg.drift_window_s is not None:
             near = self._near_tracked(req.current, cfg.drift_window_s)
             if near is not None:  # stay near the tracked frame if any such frame is in reach
                 gates = [g & near for g in gates] + gates

@@ -264,6 +264,14 @@ def test_drift_on_the_commanded_skill_goes_on_with_it(planner):
     assert s.mode == "tracking"
 
 
+def _mid_walk(seed: int, **cfg):
+    """Return (rng, scheduler, Clock, tracked frame) 150 ticks into walk, on the reference."""
+    s = make_scheduler(initial_skill="walk", **cfg)
+    c = Clock(s)
+    c.run(150)
+    return np.random.default_rng(seed), s, c, s.snapshot()["current"]["frame"]
+
+
 @pytest.mark.parametrize("window", [1.0, None])
 def test_drift_replans_stay_near_the_tracked_frame(window):
     """Drifting mid-walk with drift_window_s (default 1 s), the drift replan re-enters walk
@@ -271,11 +279,7 @@ def test_drift_replans_stay_near_the_tracked_frame(window):
     pulls most such entries a whole step cycle or more ahead (walk 150 -> 412-452)."""
     jumps = []
     for seed in range(1, 6):
-        rng = np.random.default_rng(seed)
-        s = make_scheduler(initial_skill="walk", drift_window_s=window)
-        c = Clock(s)
-        c.run(150)
-        tracked = s.snapshot()["current"]["frame"]
+        rng, s, c, tracked = _mid_walk(seed, drift_window_s=window)
         for _ in range(3):  # sim ~ 7.5 > A, as in the test above
             c.tick(noisy(state_of(s.current()), rng, q=0.25, qd=1.0))
         drift = [e for e in c.of("path_installed") if e["trigger"] == "drift"]
@@ -289,9 +293,34 @@ def test_drift_replans_stay_near_the_tracked_frame(window):
         assert max(jumps) <= round(window * fps)
 
 
+@pytest.mark.parametrize("triggers", [("drift",), ("drift", "command")])
+def test_command_replans_stay_near_the_tracked_frame_when_windowed(triggers):
+    """Commanding kick mid-walk (robot near walk 150): with ``command`` among
+    drift_window_triggers the command replan enters walk within 1 s of the tracked frame and
+    reaches kick over the graph; without it, J's V* puts the entry straight into kick
+    (frames 0-24), a jump of the reference into another skill."""
+    fps = builtin_setup()[1].library.fps
+    for seed in range(1, 4):
+        rng, s, c, tracked = _mid_walk(seed, drift_window_triggers=triggers)
+        s.command("kick")
+        c.tick(noisy(state_of(s.current()), rng, q=0.05, qd=0.5))
+        path = c.of("path_installed")[-1]
+        assert path["trigger"] == "command" and path["target"] == cmd_target("kick")
+        entry = path["entry"]
+        if "command" in triggers:
+            assert entry["skill"] == "walk" and abs(entry["frame"] - tracked) <= fps
+        else:
+            assert entry["skill"] == "kick"
+
+
 def test_drift_window_must_not_be_negative():
     with pytest.raises(ValueError, match="drift_window_s"):
         make_scheduler(drift_window_s=-0.5)
+
+
+def test_drift_window_triggers_must_be_replans_with_a_tracked_frame():
+    with pytest.raises(ValueError, match="drift_window_triggers.*recovery"):
+        make_scheduler(drift_window_triggers=("drift", "recovery"))
 
 
 def _get_up_lift_off() -> tuple[int, int]:
