@@ -100,12 +100,16 @@ class SchedulerCfg:
     (windows of 0, 0.25, 0.5 s: 19 / 16 / 14 pass, 0 / 4 / 7 still do). On seeds it was not
     chosen on, 5-9, v66 passed 710 of 750 level trials with the 1 s window and 694 without
     it (None), more on each of the five seeds (session 28)."""
-    drift_window_triggers: tuple[WindowTrigger, ...] = ("drift",)
+    drift_window_triggers: tuple[WindowTrigger, ...] = ("drift", "command")
     """Triggers whose entry ``drift_window_s`` limits: ``drift``, ``command``,
     ``approaching_end``. A command replan re-enters the reference at the frame nearest the
-    robot's state too, and from there plans to the commanded skill; with ``command`` here
-    that entry also stays within the window of the tracked frame (if any such frame is below
-    B), so the path to the new skill starts where the robot is in the motion it tracks."""
+    robot's state too, and from there plans to the commanded skill; J's V* pulls that entry
+    into the target skill when any of its frames is near (commanded kick mid-walk: kick
+    0-24), a jump the policy never saw in training. With ``command`` here the entry stays
+    within the window of the tracked frame (if any such frame is below B) and the path
+    reaches the new skill over the graph's hops and buffers, as trained. v66, level trials
+    of seeds 0-9: 1448 of 1500 with ``("drift", "command")``, 1421 with ``("drift",)``, more
+    on every seed; its pushes (seeds 7-8) had the same outcomes (session 29)."""
     stall_replans: int = 3
     """A robot is stalled when this many drift replans in a row attach it within
     ``stall_frames`` of the previous one's entry, in the same skill; while stalled, drift
