@@ -89,9 +89,10 @@ class SchedulerCfg:
     lie_down trials: v42 25 -> 37 of 44, v29 41 -> 37 (the reference led a robot that sat
     early in lie_down's squat into e-stops)."""
     drift_window_s: float | None = 1.0
-    """Drift replans enter only frames of the tracked skill within this many seconds of the
-    tracked frame (and from there plan on as usual); only when none of those is below B do
-    they look at every frame. None: every frame (the paper's rule). The policy is trained on
+    """Drift replans (and the other ``drift_window_triggers``: command replans by default)
+    enter only frames of the tracked skill within this many seconds of the tracked frame (and
+    from there plan on as usual); only when none of those is below B do they look at every
+    frame. None: every frame, for every trigger (the paper's rule). The policy is trained on
     references that play on and never jump, and a drift replan re-enters the reference at
     the frame nearest the robot's state, placed on its root, often another skill's or one 2-6
     s further on: lie_down 56 -> 163, walk 90 -> 397, kick 48 -> 280. Without drift replans
