@@ -22,6 +22,7 @@ module needs no graph API.
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass
 from typing import Literal
 
@@ -36,6 +37,9 @@ from switch_app.reference.players import (
 
 EDGE_COLUMNS = ("p", "i", "q", "j", "n_buffer")
 """Edge array columns: source skill, its last frame, target skill, its first frame, buffers."""
+
+_FOCUS = re.compile(r"^(?P<skill>[^@\s]+)@(?P<lo>\d+)-(?P<hi>\d+)$")
+"""A focus range: ``skill@lo-hi``, local frames of one skill, ``lo <= hi``."""
 
 
 @dataclass(frozen=True)
@@ -77,7 +81,31 @@ class SamplingCfg:
     back on themselves: at the end of session 22's v65 (builtin-roll) roll_over's bins took
     87.6 % of the single-skill starts, walk 2.2 %, get_up 3.7 %."""
 
+    focus: tuple[str, ...] = ()
+    """Frame ranges ``skill@lo-hi`` (local frames, e.g. ``dance@180-195``) that get
+    ``focus_ratio`` of all resets: RSI before the transitions out of the range and starts in
+    and just before it. Meant for the segments an evaluation's failed trials start from
+    (``switch eval`` writes them to failures.json)."""
+    focus_ratio: float = 0.0
+    """Share of all resets drawn from ``focus`` (0: off). A focus draw picks a range
+    uniformly; with the curriculum's ``aug_prob`` (when edges leave the range) it plays one
+    of those edges, weighted like the other edge draws, from ``lead_s`` before the hop,
+    else one skill from a start in ``[lo - lead_s[1], hi]``."""
+
     def __post_init__(self) -> None:
+        for spec in self.focus:
+            m = _FOCUS.match(spec)
+            if m is None or int(m["lo"]) > int(m["hi"]):
+                raise ValueError(
+                    f"train.sampling.focus: {spec!r} is not a frame range; expected "
+                    "'skill@lo-hi' with lo <= hi, e.g. 'dance@180-195'"
+                )
+        if not 0.0 <= self.focus_ratio <= 1.0:
+            raise ValueError(
+                f"train.sampling.focus_ratio must lie in [0, 1], got {self.focus_ratio}"
+            )
+        if self.focus_ratio > 0 and not self.focus:
+            raise ValueError("train.sampling.focus_ratio > 0 needs train.sampling.focus ranges")
         if not 0.0 < self.skill_cap <= 1.0:
             raise ValueError(f"train.sampling.skill_cap must lie in (0, 1], got {self.skill_cap}")
         for name in ("uniform_ratio", "path_ratio"):
@@ -130,20 +158,40 @@ class AdaptiveTrajectorySampler:
         self._edge_new = np.zeros_like(self.edge_fail)
         self._edge_tries_new = np.zeros_like(self.edge_fail)
         self._edge_of = {self._hop(e): k for k, e in enumerate(self.edges)}
+        self.focus = _resolve_focus(table, self.edges, cfg.focus)
+        """Per ``cfg.focus`` range: (skill, lo, hi, ids of the edges leaving it)."""
         self._update_probs()
 
     # --- sampling ----------------------------------------------------------------------------
     def __call__(self, rng: np.random.Generator) -> Trajectory:
-        """Draw one trajectory: augmented with probability ``aug_prob``, else single-skill."""
+        """Draw one trajectory: augmented with probability ``aug_prob``, else single-skill.
+
+        With probability ``cfg.focus_ratio`` the draw comes from a focus range instead.
+        """
+        if self.focus and self.cfg.focus_ratio > 0 and rng.random() < self.cfg.focus_ratio:
+            return self._focus_draw(rng)
         if len(self.edges) and rng.random() < self.aug_prob:
-            k = int(rng.choice(len(self.edges), p=self.edge_probs))
-            self._edge_tries_new[k] += 1
-            p, i, q, j, n = (int(v) for v in self.edges[k])
-            lead = int(rng.integers(self.lead_steps[0], self.lead_steps[1] + 1))
-            return augmented_trajectory(self.table, p, i, q, j, n, lead)
+            return self._edge_draw(rng, np.arange(len(self.edges)))
         b = int(rng.choice(len(self.bin_skill), p=self.bin_probs))
         start = int(rng.integers(self.bin_lo[b], self.bin_hi[b]))
         return single_skill_trajectory(self.table, int(self.bin_skill[b]), start)
+
+    def _edge_draw(self, rng: np.random.Generator, among: np.ndarray) -> Trajectory:
+        """Play one of the edges ``among``, weighted by ``edge_probs``, from its lead."""
+        w = self.edge_probs[among]
+        k = int(among[rng.choice(len(among), p=w / w.sum())] if w.sum() > 0 else rng.choice(among))
+        self._edge_tries_new[k] += 1
+        p, i, q, j, n = (int(v) for v in self.edges[k])
+        lead = int(rng.integers(self.lead_steps[0], self.lead_steps[1] + 1))
+        return augmented_trajectory(self.table, p, i, q, j, n, lead)
+
+    def _focus_draw(self, rng: np.random.Generator) -> Trajectory:
+        """Draw from one focus range: an edge out of it, or one skill from just before it."""
+        skill, lo, hi, out = self.focus[int(rng.integers(len(self.focus)))]
+        if len(out) and rng.random() < self.aug_prob:
+            return self._edge_draw(rng, out)
+        start = int(rng.integers(max(0, lo - self.lead_steps[1]), hi + 1))
+        return single_skill_trajectory(self.table, skill, start)
 
     def bin_of(self, skill: int, local_frame: int) -> int:
         """Return the global bin id holding a local frame of ``skill``."""
@@ -282,6 +330,34 @@ def _checked_usage(usage: np.ndarray | None, n_edges: int) -> np.ndarray | None:
     if len(bad):
         raise ValueError(f"{want}; edge {bad[0]} has {u[bad[0]]} ({len(bad)} such edges)")
     return u
+
+
+def _resolve_focus(
+    table: FrameTable, edges: np.ndarray, focus: tuple[str, ...]
+) -> list[tuple[int, int, int, np.ndarray]]:
+    """Return (skill, lo, hi, edge ids leaving [lo, hi]) per focus range; refuse bad ones."""
+    names = list(table.library.skill_names)
+    out = []
+    for spec in focus:
+        m = _FOCUS.match(spec)
+        if m is None:  # SamplingCfg validates the form; a hand-built cfg may not have
+            raise ValueError(f"train.sampling.focus: {spec!r} is not 'skill@lo-hi'")
+        if m["skill"] not in names:
+            raise ValueError(
+                f"train.sampling.focus: {spec!r} names skill '{m['skill']}', which library "
+                f"'{table.library.name}' does not have (skills: {', '.join(names)})"
+            )
+        s = names.index(m["skill"])
+        lo, hi, last = int(m["lo"]), int(m["hi"]), int(table.skill_len[s]) - 2
+        if lo > last:
+            raise ValueError(
+                f"train.sampling.focus: {spec!r} starts past '{m['skill']}''s last start "
+                f"frame {last} ({table.skill_len[s]} frames)"
+            )
+        hi = min(hi, last)
+        ids = np.flatnonzero((edges[:, 0] == s) & (edges[:, 1] >= lo) & (edges[:, 1] <= hi))
+        out.append((s, lo, hi, ids))
+    return out
 
 
 def _checked_edges(table: FrameTable, edges: np.ndarray, buffers: bool) -> np.ndarray:

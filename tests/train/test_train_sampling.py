@@ -217,3 +217,51 @@ def test_skill_cap_water_fills_the_excess():
     # for 0.08 : 0.02 -> 0.32 > 0.3 held; the last gets 0.1.
     np.testing.assert_allclose(mass, [0.3, 0.3, 0.3, 0.1])
     np.testing.assert_allclose(out[:2] / out[:2].sum(), [5 / 7, 2 / 7])
+
+
+def test_focus_draws_edges_out_of_the_range_and_starts_just_before_it(table):
+    # Skill a's range 25-35 holds edge 0 (a 30 -> b 10); skill b's 50-55 holds none.
+    s = make(table, focus=("a@25-35", "b@50-55"), focus_ratio=1.0)
+    s.aug_prob = 0.5
+    rng = np.random.default_rng(0)
+    draws = [s(rng) for _ in range(400)]
+    hops = [t for t in draws if t.transition >= 0]
+    assert hops and all(t.transition == 31 for t in hops)  # only the edge out of a@25-35
+    singles = [t for t in draws if t.transition < 0]
+    in_b = [t.start for t in singles if t.frames[0] == table.skill_start[1]]
+    in_a = [t.start for t in singles if t.frames[0] == table.skill_start[0]]
+    # Starts from lead_s[1] (1 s = 50 frames) before lo up to hi, clipped at the first frame.
+    assert min(in_b) >= 0 and max(in_b) <= 55 and max(in_a) <= 35
+    assert 0.17 < len(hops) / 400 < 0.33  # a gets half the draws, aug_prob half of those
+    assert len(in_b) > len(in_a) > 50  # b's range has no edge: all its draws are starts
+
+
+def test_focus_ratio_zero_or_no_focus_leaves_the_draws_alone(table):
+    s, ref = make(table), make(table, focus=("a@25-35",), focus_ratio=0.0)
+    for x in (s, ref):
+        x.aug_prob = 0.5
+    r1, r2 = np.random.default_rng(3), np.random.default_rng(3)
+    for _ in range(50):
+        a, b = s(r1), ref(r2)
+        assert (a.start, a.transition) == (b.start, b.transition)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"focus": ("dance180-195",)}, "expected 'skill@lo-hi'"),
+        ({"focus": ("a@40-30",)}, "lo <= hi"),
+        ({"focus_ratio": 0.3}, "needs train.sampling.focus"),
+        ({"focus": ("a@1-2",), "focus_ratio": 1.5}, r"focus_ratio must lie in \[0, 1\]"),
+    ],
+)
+def test_bad_focus_settings_are_refused(kw, match):
+    with pytest.raises(ValueError, match=match):
+        SamplingCfg(**kw)
+
+
+def test_focus_on_an_unknown_skill_or_past_the_end_names_the_library(table):
+    with pytest.raises(ValueError, match="skill 'dance'.*skills: a, b"):
+        make(table, focus=("dance@1-5",), focus_ratio=0.5)
+    with pytest.raises(ValueError, match="starts past 'a''s last start frame 58"):
+        make(table, focus=("a@70-80",), focus_ratio=0.5)
