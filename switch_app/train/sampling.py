@@ -94,21 +94,12 @@ class SamplingCfg:
 
     def __post_init__(self) -> None:
         for spec in self.focus:
-            m = _FOCUS.match(spec)
-            if m is None or int(m["lo"]) > int(m["hi"]):
-                raise ValueError(
-                    f"train.sampling.focus: {spec!r} is not a frame range; expected "
-                    "'skill@lo-hi' with lo <= hi, e.g. 'dance@180-195'"
-                )
-        if not 0.0 <= self.focus_ratio <= 1.0:
-            raise ValueError(
-                f"train.sampling.focus_ratio must lie in [0, 1], got {self.focus_ratio}"
-            )
+            _parse_focus(spec)
         if self.focus_ratio > 0 and not self.focus:
             raise ValueError("train.sampling.focus_ratio > 0 needs train.sampling.focus ranges")
         if not 0.0 < self.skill_cap <= 1.0:
             raise ValueError(f"train.sampling.skill_cap must lie in (0, 1], got {self.skill_cap}")
-        for name in ("uniform_ratio", "path_ratio"):
+        for name in ("uniform_ratio", "path_ratio", "focus_ratio"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(
                     f"train.sampling.{name} must lie in [0, 1], got {getattr(self, name)}"
@@ -168,18 +159,22 @@ class AdaptiveTrajectorySampler:
 
         With probability ``cfg.focus_ratio`` the draw comes from a focus range instead.
         """
-        if self.focus and self.cfg.focus_ratio > 0 and rng.random() < self.cfg.focus_ratio:
+        if self.cfg.focus_ratio > 0 and rng.random() < self.cfg.focus_ratio:
             return self._focus_draw(rng)
         if len(self.edges) and rng.random() < self.aug_prob:
-            return self._edge_draw(rng, np.arange(len(self.edges)))
+            return self._edge_draw(rng)
         b = int(rng.choice(len(self.bin_skill), p=self.bin_probs))
         start = int(rng.integers(self.bin_lo[b], self.bin_hi[b]))
         return single_skill_trajectory(self.table, int(self.bin_skill[b]), start)
 
-    def _edge_draw(self, rng: np.random.Generator, among: np.ndarray) -> Trajectory:
-        """Play one of the edges ``among``, weighted by ``edge_probs``, from its lead."""
-        w = self.edge_probs[among]
-        k = int(among[rng.choice(len(among), p=w / w.sum())] if w.sum() > 0 else rng.choice(among))
+    def _edge_draw(self, rng: np.random.Generator, among: np.ndarray | None = None) -> Trajectory:
+        """Play one edge (of ``among``, None: all), weighted by ``edge_probs``, from its lead."""
+        if among is None:
+            k = int(rng.choice(len(self.edges), p=self.edge_probs))
+        else:  # a subset's probabilities may all be 0 (uniform_ratio 0): then uniform
+            w = self.edge_probs[among]
+            total = w.sum()
+            k = int(among[rng.choice(len(among), p=w / total)] if total > 0 else rng.choice(among))
         self._edge_tries_new[k] += 1
         p, i, q, j, n = (int(v) for v in self.edges[k])
         lead = int(rng.integers(self.lead_steps[0], self.lead_steps[1] + 1))
@@ -332,6 +327,17 @@ def _checked_usage(usage: np.ndarray | None, n_edges: int) -> np.ndarray | None:
     return u
 
 
+def _parse_focus(spec: str) -> tuple[str, int, int]:
+    """Return (skill, lo, hi) of a focus range ``skill@lo-hi``; refuse any other form."""
+    m = _FOCUS.match(spec)
+    if m is None or int(m["lo"]) > int(m["hi"]):
+        raise ValueError(
+            f"train.sampling.focus: {spec!r} is not a frame range; expected "
+            "'skill@lo-hi' with lo <= hi, e.g. 'dance@180-195'"
+        )
+    return m["skill"], int(m["lo"]), int(m["hi"])
+
+
 def _resolve_focus(
     table: FrameTable, edges: np.ndarray, focus: tuple[str, ...]
 ) -> list[tuple[int, int, int, np.ndarray]]:
@@ -339,19 +345,17 @@ def _resolve_focus(
     names = list(table.library.skill_names)
     out = []
     for spec in focus:
-        m = _FOCUS.match(spec)
-        if m is None:  # SamplingCfg validates the form; a hand-built cfg may not have
-            raise ValueError(f"train.sampling.focus: {spec!r} is not 'skill@lo-hi'")
-        if m["skill"] not in names:
+        name, lo, hi = _parse_focus(spec)
+        if name not in names:
             raise ValueError(
-                f"train.sampling.focus: {spec!r} names skill '{m['skill']}', which library "
+                f"train.sampling.focus: {spec!r} names skill '{name}', which library "
                 f"'{table.library.name}' does not have (skills: {', '.join(names)})"
             )
-        s = names.index(m["skill"])
-        lo, hi, last = int(m["lo"]), int(m["hi"]), int(table.skill_len[s]) - 2
+        s = names.index(name)
+        last = int(table.skill_len[s]) - 2
         if lo > last:
             raise ValueError(
-                f"train.sampling.focus: {spec!r} starts past '{m['skill']}''s last start "
+                f"train.sampling.focus: {spec!r} starts past '{name}''s last start "
                 f"frame {last} ({table.skill_len[s]} frames)"
             )
         hi = min(hi, last)
