@@ -96,7 +96,9 @@ SIT_BACK = 0.18
 """How far behind the ankles the pelvis sits on the floor in get_up (leaning back from the
 crouch), m."""
 SIT_PITCH = -0.6
-"""Pelvis pitch target sitting on the floor in get_up (leaning back), rad."""
+"""Pelvis pitch target of the sitting pose get_up lies down from (leaning back), rad: it sets
+get_up's lying first frame (and so roll_over, recorded from it). get_up sits up into
+lie_down's more upright pose instead (``GET_UP_SIT``)."""
 LIE_DOWN_SIT_BACK = 0.22
 """SIT_BACK of lie_down's sitting pose, m: 4 cm further back than get_up's, so the hip can
 pitch the pelvis up to LIE_DOWN_SIT_PITCH without reaching its limit."""
@@ -106,14 +108,36 @@ LIE_DOWN_SIT_PITCH = -0.45
 While lie_down stretches one leg out, seat and the other heel carry the body. With the
 pelvis back at 34 deg the session-5 policy (v14) tipped onto its back there in level trials
 that start on, or hop into, those frames (on its own it sits at 20-26 deg); at 26 deg it
-holds them. get_up keeps SIT_PITCH: its knee-up is what a robot that fell and lies on its
-back has to get through, and v14 was trained there, and gets up more often, with the pelvis
-further back (52 % of 64 held-out falls against 44 % with both upright).
+holds them. get_up sits up into this pose too (``GET_UP_SIT``).
 """
+GET_UP_SIT = (LIE_DOWN_SIT_BACK, LIE_DOWN_SIT_PITCH)
+"""(SIT_BACK, SIT_PITCH) of the pose get_up sits up into and draws its knees up in, m and rad.
+
+Until session 31 get_up sat at SIT_BACK, SIT_PITCH (pelvis back 34 deg): v14 had got up from
+more held-out falls with the pelvis that far back (52 % of 64 against 44 % with both
+upright). Level trials that started while get_up drew its second knee in (frames 335-370)
+then all tipped back onto the floor (v73: 11 of 11, seeds 0-9; 11 of its 48 failed trials),
+while the robot coming there from earlier frames sat at 20-26 deg, not 34, and went on. With
+lie_down's pose (26 deg) and KNEE_UP_RAISE the same policy, untrained on them, tipped back
+(was e-stopped) from 0 of 41 starts on frames 0-725 every 25 and 335-368, commanded to
+stand (12 of 41 as before; 2 with lie_down's pose at FOOT_RAISE). From 64 held-out falls it
+got up as often as before (31 of 49 on the back). Its lying first frame stays SIT_*'s, so
+roll_over is unchanged.
+
+The static check disagrees: the whole-body COM passes 1.2 cm outside seat and right heel as
+the left foot lifts here (``quality.seated_support_margins``; 0.6 cm at 34 deg), over the
+hull's front edge, toward the lifting foot. Rolling the waist further toward the right heel
+for that knee (0.45 rad, not KNEE_UP_ROLL) brought it to 0.5 cm, and 8 of the 41 starts
+tipped back."""
 LIE_PITCH = -1.35
 """Pelvis pitch approaching lying on the back; the floor tasks settle the rest, rad."""
 FOOT_RAISE = 0.06
 """How high lying feet lift off the floor to move without sliding, m."""
+KNEE_UP_RAISE = 0.03
+"""How high get_up's feet lift while its knees come up, m. At FOOT_RAISE, from lie_down's
+upright sitting pose (``GET_UP_SIT``), the hip drawing the foot in reached its pitch limit
+(-2.53 rad) and left it at the plant with a 112 rad/s^2 step; here the hip stays 0.08 rad
+short of it."""
 GROUND_W = np.array([30.0, 30.0, 30.0, 30.0, 30.0, 30.0])
 """IK weights (x y z, rotation about x y z) of the pelvis pose on the ground: it leads."""
 SEATED_W = np.array([30.0, 30.0, 0.0, 30.0, 30.0, 30.0])
@@ -507,6 +531,7 @@ KNEE_UP_LEAN = 0.3
 KNEE_UP_ROLL = 0.3
 """Waist roll toward the planted leg while the other knee comes up, rad: with one heel
 lifted, seat and planted heel carry the body, and the roll moves the COM over them."""
+
 REACH = (-0.5, 0.2, 0.0, 1.5)
 """Shoulder pitch/roll/yaw and elbow of the arms reaching along the thighs to the knees."""
 ROLL_TIME = 0.6
@@ -569,7 +594,7 @@ def _knees_up(tl: Timeline, sit: dict[str, np.ndarray]) -> None:
     feet lifted the seat alone would have to balance it). A firmer leg posture keeps the
     lifted leg's free dofs in place, as in lie_down's leg extension.
     """
-    lift = np.array([0.0, 0.0, FOOT_RAISE, 0.0, 0.0, 0.0])
+    lift = np.array([0.0, 0.0, KNEE_UP_RAISE, 0.0, 0.0, 0.0])
     names = g1.robot_cfg().joint_names
     t_up, t_in, t_down = KNEE_TIME
     tl.move(0.2, w_post=LYING_POSTURE_W, advance=False)
@@ -667,10 +692,10 @@ LIE_BACK_TIME = 1.8
 def get_up(lying: MotionClip | None = None) -> MotionClip:
     """Build get_up from lying on the back: sit up, knees up, crouch, rise, ~15 s.
 
-    It starts from the lying pose of a lie_down that sits like get_up (SIT_BACK, SIT_PITCH).
-    The built-in lie_down sits more upright (LIE_DOWN_SIT_*) and so lies 5 cm further back
-    with the ankles 0.04 rad apart from get_up's first frame: a cross-skill edge of the graph
-    joins them.
+    It starts from the lying pose of a lie_down that sits at SIT_BACK, SIT_PITCH. The
+    built-in lie_down sits more upright (LIE_DOWN_SIT_*) and so lies 5 cm further back with
+    the ankles 0.04 rad apart from get_up's first frame: a cross-skill edge of the graph
+    joins them. get_up sits up into lie_down's upright sitting pose (``GET_UP_SIT``).
 
     The sit-up keeps the legs straight: with the knees up the legs are too light a
     counterweight for the upper body, and in physics they lifted instead of the torso.
@@ -686,7 +711,11 @@ def get_up(lying: MotionClip | None = None) -> MotionClip:
     tl = Timeline(poses["lying"], q_probe=lying.qpos()[-1])
     tl.wait(GET_UP_HOLD_S)
     # Sit up with the legs straight, arms reaching forward, then draw the knees up.
-    sit = poses["sit"]
+    sit = (
+        poses["sit"]
+        if GET_UP_SIT == (SIT_BACK, SIT_PITCH)
+        else _lie_down_timeline(*GET_UP_SIT)[1]["sit"]
+    )
     _sit_up(tl, q0, sit)
     _knees_up(tl, sit)
     # Lean forward into the crouch, the seat still carrying: torso and arms forward, the COM

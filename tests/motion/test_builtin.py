@@ -129,7 +129,11 @@ def test_seat_lands_and_lifts_with_the_zmp_over_the_feet(library, geometry, name
     assert np.nanmin(margins) > MIN_GROUND_MARGIN
 
 
-MIN_SEATED_MARGIN = -0.01  # m, whole-body COM inside everything touching (hull grown 1 cm)
+MIN_SEATED_MARGIN = -0.015
+"""m: whole-body COM inside everything touching, the hull grown 1.5 cm. get_up's second
+knee-up at lie_down's upright pitch (``builtin.GET_UP_SIT``) reads -1.2 cm, over the hull's
+front edge, and tips back in physics less often than at -0.6 cm (2 of 41 starts against 12);
+the knees-bent sit-up this guards against read -4.8 cm."""
 
 
 @pytest.mark.parametrize("name", ("lie_down", "get_up"))
@@ -188,7 +192,8 @@ def test_lie_down_and_get_up_connect_standing_to_lying(library, geometry):
     lie, up = library["lie_down"].qpos(), library["get_up"].qpos()
     assert quality.pose_distance(lie[0], ref) < POSE_TOL
     assert quality.pose_distance(up[-1], ref) < POSE_TOL
-    # lie_down sits more upright than get_up (LIE_DOWN_SIT_*) and lies 5 cm further back.
+    # lie_down lies 5 cm further back than get_up's first frame, the lying pose of a lie_down
+    # that sits at SIT_* (builtin.get_up).
     assert quality.pose_distance(up[0], lie[-1]) < LYING_TOL
     # Lying: the back and the heels on the floor, the pelvis low and nearly horizontal.
     for g, t in ((geometry["lie_down"], -1), (geometry["get_up"], 0)):
