@@ -13,7 +13,8 @@ A checkpoint is a plain dict of tensors and primitive containers, so it loads wi
 
 A training checkpoint adds ``critic``, ``optimizer``, ``learning_rate``, ``sampler``
 (failure EMAs), ``rng`` (torch + numpy generator states) and ``progress`` and is written as
-``train_state.pt`` (git-ignored). The shipped ``checkpoint.pt`` has none of these (a few MB).
+``train_state.pt`` (git-ignored). The shipped ``checkpoint.pt`` has none of these (a few MB);
+its metadata keeps the learning rate (``policy_checkpoint``).
 """
 
 from __future__ import annotations
@@ -147,9 +148,20 @@ def normalizer_stats(model: torch.nn.Module) -> dict:
 
 
 def policy_checkpoint(training: dict) -> dict:
-    """Strip a training checkpoint to the shipped policy (weights, normaliser, metadata)."""
+    """Strip a training checkpoint to the shipped policy (weights, normaliser, metadata).
+
+    The (adaptive) learning rate the run was at goes into the metadata as
+    ``learning_rate``, a float: a fine-tune of the shipped file (``--init-from``) starts
+    there, where at the configured 1e-3 its first actor update moved the policy by a KL of
+    34-40 (sessions 30-31; about 0.03 from a training checkpoint's rate).
+    """
     out = {k: v for k, v in training.items() if k not in _TRAINING_ONLY + _TRAINING_OPTIONAL}
     out["kind"] = POLICY
+    if "learning_rate" in training:
+        out["metadata"] = {
+            **training["metadata"],
+            "learning_rate": float(training["learning_rate"]),
+        }
     return out
 
 

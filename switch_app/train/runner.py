@@ -454,9 +454,9 @@ class Runner:
         """Start this run from another run's weights (``--init-from``): a warm start.
 
         Takes the actor (with its observation normaliser and action std, unless ``warm_std``
-        sets it) and, from a training checkpoint, the critic and (under the adaptive schedule)
-        the learning rate it ended at; the optimiser's moments, counters, sampler and curricula
-        start afresh.
+        sets it), from a training checkpoint the critic, and (under the adaptive schedule) the
+        learning rate the source ended at, which a shipped checkpoint keeps in its metadata;
+        the optimiser's moments, counters, sampler and curricula start afresh.
         The motions may differ (an edited library); the robot and interfaces must match.
         The source is recorded in the metadata as ``init_from``, and the scheduler settings it
         carries (``policy.set_scheduler_settings``) are this run's too: a fine-tune of the
@@ -472,12 +472,13 @@ class Runner:
             self.anchor = {k: p.detach().clone() for k, p in actor.named_parameters()}
         if "critic" in ckpt:
             self.alg.critic.load_state_dict(ckpt["critic"])
-        if "learning_rate" in ckpt and self.cfg.ppo.schedule == "adaptive":
+        meta = ckpt["metadata"]
+        lr = ckpt.get("learning_rate", meta.get("learning_rate"))  # training or shipped file
+        if lr is not None and self.cfg.ppo.schedule == "adaptive":
             # The adaptive LR the source ended at: a fresh start at learning_rate (1e-3) moved
             # the warm policy ~20x further per step than the source's last updates did, and
             # falls per minute of every skill rose 3-10x for the first ~0.4 M steps.
-            self._set_learning_rate(float(ckpt["learning_rate"]))
-        meta = ckpt["metadata"]
+            self._set_learning_rate(float(lr))
         self.metadata["init_from"] = {
             "path": str(path),
             "env_steps": int(ckpt.get("env_steps", 0)),

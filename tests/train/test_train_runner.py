@@ -14,7 +14,7 @@ from tiny_run import NUM_ENVS, NUM_STEPS, TINY_EDGES, tiny_cfg, tiny_library
 
 from switch_app.motion.library import MotionLibrary
 from switch_app.sim.observations import ObsCfg
-from switch_app.train.checkpoint import CheckpointError, load_checkpoint
+from switch_app.train.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from switch_app.train.runner import LOG_FILE, POLICY_FILE, TRAIN_STATE, Runner
 
 
@@ -117,6 +117,23 @@ def test_policy_checkpoint_is_small_and_has_no_optimiser(trained):
     meta = ckpt["metadata"]
     assert meta["obs_dim"] == ckpt["obs_normalizer"]["mean"].shape[0]
     assert len(meta["action"]["joint_names"]) == 29 and len(meta["robot_hash"]) == 64
+
+
+def test_init_from_a_shipped_checkpoint_starts_at_its_learning_rate(library, trained, tmp_path):
+    """The shipped file keeps the run's adaptive rate in its metadata; a fine-tune of it
+    starts there, not at the configured 1e-3 (a KL of 34-40 in its first actor update)."""
+    _, _, src = trained
+    state = load_checkpoint(src / TRAIN_STATE)
+    shipped = load_checkpoint(src / POLICY_FILE, kind="policy")
+    assert shipped["metadata"]["learning_rate"] == pytest.approx(state["learning_rate"])
+    shipped["metadata"]["learning_rate"] = 3.3e-4  # as an adapted run would have it
+    save_checkpoint(tmp_path / "shipped.pt", shipped)
+    runner = Runner(tiny_cfg(iterations=1), library, TINY_EDGES, tmp_path / "run")
+    assert runner.alg.learning_rate == pytest.approx(1e-3)
+    runner.init_from(tmp_path / "shipped.pt")
+    assert runner.alg.learning_rate == pytest.approx(3.3e-4)
+    assert runner.alg.optimizer.param_groups[0]["lr"] == pytest.approx(3.3e-4)
+    runner.close()
 
 
 def test_mismatched_layout_is_refused(trained, library, tmp_path):
