@@ -32,7 +32,7 @@ def library():
 
 
 HELD = ("stand", "kungfu", "kick", "lie_down")
-"""Skills the shipped policy (v73 at 2.53 M on builtin-roll, session 30; v66, v29 and v14
+"""Skills the shipped policy (v77 at 3.35 M on builtin-roll, session 31; v73, v66, v29 and v14
 before it) switches into from stand live and plays to their end without a fall or an
 e-stop (walk and dance, 13 s each, did too for v66; left out for time); the session-3
 policy held only stand and kungfu (its lie_down was e-stopped three times)."""
