@@ -531,7 +531,6 @@ KNEE_UP_LEAN = 0.3
 KNEE_UP_ROLL = 0.3
 """Waist roll toward the planted leg while the other knee comes up, rad: with one heel
 lifted, seat and planted heel carry the body, and the roll moves the COM over them."""
-
 REACH = (-0.5, 0.2, 0.0, 1.5)
 """Shoulder pitch/roll/yaw and elbow of the arms reaching along the thighs to the knees."""
 ROLL_TIME = 0.6
@@ -711,11 +710,7 @@ def get_up(lying: MotionClip | None = None) -> MotionClip:
     tl = Timeline(poses["lying"], q_probe=lying.qpos()[-1])
     tl.wait(GET_UP_HOLD_S)
     # Sit up with the legs straight, arms reaching forward, then draw the knees up.
-    sit = (
-        poses["sit"]
-        if GET_UP_SIT == (SIT_BACK, SIT_PITCH)
-        else _lie_down_timeline(*GET_UP_SIT)[1]["sit"]
-    )
+    sit = _lie_down_timeline(*GET_UP_SIT)[1]["sit"]
     _sit_up(tl, q0, sit)
     _knees_up(tl, sit)
     # Lean forward into the crouch, the seat still carrying: torso and arms forward, the COM

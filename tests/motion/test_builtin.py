@@ -132,8 +132,9 @@ def test_seat_lands_and_lifts_with_the_zmp_over_the_feet(library, geometry, name
 MIN_SEATED_MARGIN = -0.015
 """m: whole-body COM inside everything touching, the hull grown 1.5 cm. get_up's second
 knee-up at lie_down's upright pitch (``builtin.GET_UP_SIT``) reads -1.2 cm, over the hull's
-front edge, and tips back in physics less often than at -0.6 cm (2 of 41 starts against 12);
-the knees-bent sit-up this guards against read -4.8 cm."""
+front edge, and tips back in physics less often than the old pose at -0.6 cm (v73 was
+e-stopped from 0 of 41 get_up starts against 12); the knees-bent sit-up this guards against
+read -4.8 cm."""
 
 
 @pytest.mark.parametrize("name", ("lie_down", "get_up"))
