@@ -24,7 +24,6 @@ simpler motion or more training before reading Table I numbers.
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -36,7 +35,7 @@ from switch_app.eval.trials import landing
 from switch_app.motion.manifest import load_library
 from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable
-from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
+from switch_app.reference.players import TrajectoryPlayer
 from switch_app.sim.env import TerminationCfg, TrackingEnv
 from switch_app.train.config import PRESETS
 
@@ -85,9 +84,7 @@ def survival(
         if first_s is not None:
             last = min(last, int(round(first_s * clip.fps)))
         begin = np.linspace(0, last, starts).astype(int)
-        trajs = [single_skill_trajectory(table, s, int(b)) for b in begin]
-        it = itertools.cycle(trajs)  # the player and the env both reset all envs in order
-        player = TrajectoryPlayer(table, lambda rng, it=it: next(it), starts)
+        player = TrajectoryPlayer.from_starts(table, s, begin)  # env i starts on begin[i]
         # Play to the clip's end: the env's 10 s episode cap would count an early start of a
         # longer clip (walk, dance, lie_down, get_up) as completed when it times out.
         cfg = replace(

@@ -8,6 +8,7 @@ non-buffer successor (buffer-aware imitation, paper Sec. III-B).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -120,6 +121,16 @@ class TrajectoryPlayer:
         self.t[env_id] = traj.start
         self.length[env_id] = len(traj.frames)
         self._refresh(env_id)
+
+    @classmethod
+    def from_starts(cls, table: FrameTable, skill: int, starts: np.ndarray) -> TrajectoryPlayer:
+        """Return a player of ``skill`` alone with env i starting on frame ``starts[i]``.
+
+        Each reset takes the next start in turn (cycling), so a full reset gives env i its
+        own start again; for benchmarks that compare the same starts across policies.
+        """
+        trajs = itertools.cycle([single_skill_trajectory(table, skill, int(b)) for b in starts])
+        return cls(table, lambda rng: next(trajs), len(starts))
 
     def _refresh(self, e: int) -> None:
         tr, t = self._trajs[e], min(int(self.t[e]), int(self.length[e]) - 1)

@@ -86,3 +86,11 @@ def test_before_hop_marks_envs_still_on_their_first_skill(table):
     for _ in range(3):
         p.step()
     assert p.before_hop().tolist() == [True, False]  # the buffer has started
+
+
+def test_player_from_starts_gives_each_env_its_start_again_on_a_full_reset(table):
+    player = TrajectoryPlayer.from_starts(table, 1, np.array([0, 7, 15]))
+    assert list(player.frames) == [30, 37, 45]  # skill b begins at global frame 30
+    player.step()
+    player.reset(np.arange(3))
+    assert list(player.frames) == [30, 37, 45]
