@@ -120,12 +120,12 @@ def main() -> None:
     )
     print(f"{head} {'ratio':>6}  worst joints")
     for name, r in res.items():
-        worst = ", ".join(f"{k} {v:.2f}" for k, v in r["worst_joints"].items())
+        worst = ", ".join(f"{k} {v:.3g}" for k, v in r["worst_joints"].items())
         print(
-            f"{name:<10} {r['disagreement']:>12.3f}"
-            + "".join(f" {r['by_group'][g]:>6.3f}" for g in ("legs", "waist", "arms"))
-            + f" {r['action_sq']:>9.3f}"
-            f" {r['ratio']:>6.2f}  {worst}"
+            f"{name:<10} {r['disagreement']:>12.3g}"  # 3 significant digits: a symmetric
+            + "".join(f" {r['by_group'][g]:>6.2g}" for g in ("legs", "waist", "arms"))
+            + f" {r['action_sq']:>9.3f}"  # policy's figures are 1e-4, not 0.000
+            f" {r['ratio']:>6.2g}  {worst}"
         )
 
 

@@ -81,5 +81,5 @@ def run_compare(cfg: CompareConfig) -> dict:
                 f"  {what} seed {d.seed} {d.level}:{d.index}{mode} from {d.start} -> "
                 f"{', '.join(d.targets) or '(push)'}"
             )
-        print("\nre-run them with switch eval " + "\n             switch eval ".join(out["rerun"]))
+        print("\nre-run them with the same switch eval flags and\n  " + "\n  ".join(out["rerun"]))
     return out

@@ -49,7 +49,7 @@ def test_compare_cli_counts_the_flipped_trials_and_prints_how_to_rerun_them(eval
     run_compare(CompareConfig(a=root / "a", b=root / "b"))
     text = capsys.readouterr().out
     assert "McNemar p" in text and "| **all** | 3 |" in text
-    assert "switch eval --seed 2 --only " + ",".join(ids) in text
+    assert "--seed 2 --only " + ",".join(ids) in text
 
 
 def test_compare_cli_exits_with_the_file_for_a_missing_or_corrupt_report(evaluated, tmp_path):
