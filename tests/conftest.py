@@ -10,6 +10,15 @@ from switch_app.motion.clip import MotionClip
 from switch_app.motion.kinematics import clip_from_qpos
 from switch_app.robot import g1
 
+TINY_EVAL_ARGS = [
+    "--trial.settle-s", "0.1",
+    "--trial.hold-s", "0.2",
+    "--trial.timeout-s", "0.6",
+    "--trial.max-timeout-s", "0.6",
+    "--workers", "1",
+]  # fmt: skip
+"""``switch eval`` flags for short trials (0.6 s), for tests that run the real CLI."""
+
 
 def _requires_shared_motions() -> None:
     if not paths.SHARED_MOTIONS_DIR.exists():

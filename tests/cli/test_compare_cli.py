@@ -5,15 +5,11 @@ from __future__ import annotations
 import json
 
 import pytest
+from conftest import TINY_EVAL_ARGS
 
 from switch_app.cli.compare import CompareConfig, run_compare
 from switch_app.cli.evaluate import run_eval
 from switch_app.cli.main import parse
-
-TINY_ARGS = (
-    "--trial.settle-s 0.1 --trial.hold-s 0.2 --trial.timeout-s 0.6 --trial.max-timeout-s 0.6 "
-    "--workers 1"
-).split()  # short trials, as tests/eval/test_eval_trials.py runs them
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +17,7 @@ def evaluated(tmp_path_factory):
     """A real eval (no policy, a trial per level, seed 2) and a copy with two outcomes flipped."""
     root = tmp_path_factory.mktemp("compare")
     a = root / "a" / "levels_s2"
-    run_eval(parse(["eval", "--trials", "1", "--seed", "2", "--out", str(a), *TINY_ARGS]))
+    run_eval(parse(["eval", "--trials", "1", "--seed", "2", "--out", str(a), *TINY_EVAL_ARGS]))
     report = json.loads((a / "report.json").read_text())
     flipped = [report["trials"][0], report["trials"][2]]
     for trial in flipped:

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import TINY_EVAL_ARGS
 
 from switch_app.cli.evaluate import (
     EvalConfig,
@@ -31,13 +32,6 @@ from switch_app.motion.builtin import builtin_library
 
 TINY = TrialCfg(settle_s=0.1, hold_s=0.2, timeout_s=0.6, max_timeout_s=0.6, series_trials=1)
 NONE = PolicySpec("none", None)
-TINY_ARGS = [
-    "--trial.settle-s", "0.1",
-    "--trial.hold-s", "0.2",
-    "--trial.timeout-s", "0.6",
-    "--trial.max-timeout-s", "0.6",
-    "--workers", "1",
-]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +71,7 @@ def test_eval_one_trial_run_without_policy_is_deterministic_for_a_seed():
 
 
 def test_eval_cli_smoke_one_trial_per_level(tmp_path, capsys):
-    cfg = parse(["eval", "--trials", "1", "--out", str(tmp_path), "--json", *TINY_ARGS])
+    cfg = parse(["eval", "--trials", "1", "--out", str(tmp_path), "--json", *TINY_EVAL_ARGS])
     assert isinstance(cfg, EvalConfig) and cfg.policy == ()
     report = run_eval(cfg)
     printed = json.loads(capsys.readouterr().out)
@@ -92,7 +86,7 @@ def test_eval_cli_smoke_one_trial_per_level(tmp_path, capsys):
 
 def test_eval_cli_push_recovery_runs_both_modes(tmp_path, capsys):
     args = ["eval", "--scenario", "push-recovery", "--trials", "1", "--policy", "none"]
-    args += ["--trial.recovery-horizon-s", "0.4", "--recovery.at", "0.1", "0.2", *TINY_ARGS]
+    args += ["--trial.recovery-horizon-s", "0.4", "--recovery.at", "0.1", "0.2", *TINY_EVAL_ARGS]
     report = run_eval(parse([*args, "--out", str(tmp_path)]))
     assert [r["mode"] for r in report["rows"]] == ["scheduler", "none"]
     assert report["meta"]["trial"]["recovery_horizon_s"] == 0.4  # a count's horizon is kept
@@ -173,7 +167,7 @@ def test_eval_graph_options_reach_the_scheduler(runtime):
     """--graph.* sets the graph the trials' scheduler plans over: without the height cost the
     plan from kungfu's horse stance to get_up hops across more than 15 cm of root height;
     with the default it bridges at most 5 cm (tests/graph pins both)."""
-    cfg = parse(["eval", "--graph.hop-height-weight", "0", *TINY_ARGS])
+    cfg = parse(["eval", "--graph.hop-height-weight", "0", *TINY_EVAL_ARGS])
     assert cfg.graph.hop_height_weight == 0.0
     plan = TrialPlan("easy", 0, "kungfu", 210, ("get_up",))
     tasks = make_tasks(cfg, [NONE], [plan])
@@ -193,7 +187,7 @@ def test_eval_scheduler_options_reach_the_trials_runtime():
     """--scheduler.* sets the trials' scheduler; mode none turns its recovery off on top."""
     from switch_app.eval.trials import NO_RECOVERY_B, runtime_cfg
 
-    cfg = parse(["eval", "--scheduler.drift-lag-s", "2", "--scheduler.A", "5", *TINY_ARGS])
+    cfg = parse(["eval", "--scheduler.drift-lag-s", "2", "--scheduler.A", "5", *TINY_EVAL_ARGS])
     assert (cfg.scheduler.drift_lag_s, cfg.scheduler.A) == (2.0, 5.0)
     plan = TrialPlan("easy", 0, "stand", 0, ("walk",))
     (task,) = make_tasks(cfg, [NONE], [plan])
@@ -205,7 +199,7 @@ def test_eval_scheduler_options_reach_the_trials_runtime():
 
 
 def test_eval_only_reruns_the_named_trials_and_logs_their_paths(capsys):
-    cfg = parse(["eval", "--trials", "3", "--levels", "easy,medium", *TINY_ARGS])
+    cfg = parse(["eval", "--trials", "3", "--levels", "easy,medium", *TINY_EVAL_ARGS])
     full = run_eval(cfg)
     printed = capsys.readouterr().out
     assert printed.rstrip().splitlines()[-1] == failed_line_of(full["trials"])
