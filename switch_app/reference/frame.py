@@ -18,11 +18,23 @@ from switch_app.motion.library import MotionLibrary
 from switch_app.robot.g1 import RobotCfg, robot_cfg
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` for (..., 3) vectors, broadcasting, bit for bit the same.
+
+    ``np.cross`` moves axes and allocates per call: 50-90 us on one env's 14 keypoints,
+    where it was 40 % of an evaluation trial's time (session 34 profile), and 10x slower
+    than this on 4096 envs.
+    """
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors v (..., 3) by unit quaternions q (..., 4) wxyz."""
     w, xyz = q[..., :1], q[..., 1:]
-    t = 2.0 * np.cross(xyz, v)
-    return v + w * t + np.cross(xyz, t)
+    t = 2.0 * cross3(xyz, v)
+    return v + w * t + cross3(xyz, t)
 
 
 def keypoint_names(cfg: RobotCfg | None = None) -> tuple[str, ...]:
@@ -87,7 +99,7 @@ class FrameTable:
             pos = np.concatenate([c.body_pos_w[:, idx], (c.body_pos_w[:, hb] + off)[:, None]], 1)
             # Head velocity: the torso's angular velocity; linear from omega x r.
             w_h = c.body_ang_vel_w[:, hb]
-            lin_h = c.body_lin_vel_w[:, hb] + np.cross(w_h, off)
+            lin_h = c.body_lin_vel_w[:, hb] + cross3(w_h, off)
             parts["joint_pos"].append(c.joint_pos)
             parts["joint_vel"].append(c.joint_vel)
             parts["root_pos_w"].append(c.root_pos_w)

@@ -58,9 +58,26 @@ class RobotState:
         return self.qvel[:, 6:]
 
 
+_HEADING_INV_CACHE: dict[tuple, np.ndarray] = {}
+"""Last few ``heading_inv`` results by input content. One env step asks for the same two
+root quaternions (robot, reference) 28 times across obs, rewards and metrics; computing
+each once made an evaluation trial 25 % faster (session 34 profile)."""
+
+
 def heading_inv(root_quat_w: np.ndarray) -> np.ndarray:
-    """(N, 4) quaternion that undoes the root's yaw (heading frame = yaw-only root frame)."""
-    return yaw_quat(-yaw_of(root_quat_w)).astype(root_quat_w.dtype)
+    """(N, 4) quaternion that undoes the root's yaw (heading frame = yaw-only root frame).
+
+    Read-only: the result may be shared with other callers that passed equal quaternions.
+    """
+    key = (root_quat_w.shape, root_quat_w.dtype.str, root_quat_w.tobytes())
+    out = _HEADING_INV_CACHE.get(key)
+    if out is None:
+        out = yaw_quat(-yaw_of(root_quat_w)).astype(root_quat_w.dtype)
+        out.setflags(write=False)
+        if len(_HEADING_INV_CACHE) >= 4:
+            _HEADING_INV_CACHE.clear()
+        _HEADING_INV_CACHE[key] = out
+    return out
 
 
 def to_local(pos_w: np.ndarray, root_pos_w: np.ndarray, root_quat_w: np.ndarray) -> np.ndarray:
