@@ -18,7 +18,7 @@ from switch_app.app.logging import RerunCfg, RerunLogger
 from switch_app.app.server import App, ServerCfg
 from switch_app.app.session import Session
 from switch_app.eval.runtime import Runtime, SwitchSkill
-from switch_app.motion.builtin import builtin_library
+from switch_app.motion.manifest import load_library
 
 
 def ms_per_call(fn, n: int) -> float:
@@ -44,9 +44,14 @@ def graph_view_s(num_frames: int = 100_000, num_edges: int = 40_000) -> tuple[in
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--policy", type=Path, default=None)
+    ap.add_argument(
+        "--motions",
+        default="builtin-roll",
+        help="library the policy was trained on (default: the shipped one's)",
+    )
     ap.add_argument("--seconds", type=float, default=5.0)
     args = ap.parse_args()
-    lib = builtin_library()
+    lib = load_library(args.motions)
     rt = Runtime.from_checkpoint(args.policy, lib) if args.policy else Runtime(lib)
     session = Session(rt)
     tick = ms_per_call(session.tick, 200)

@@ -18,18 +18,23 @@ import numpy as np
 import torch
 
 from switch_app.eval.runtime import Runtime, RuntimeCfg, SwitchSkill
-from switch_app.motion.builtin import builtin_library
+from switch_app.motion.manifest import load_library
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", type=Path, default=Path("policies/default/checkpoint.pt"))
+    ap.add_argument(
+        "--motions",
+        default="builtin-roll",
+        help="library the policy was trained on (default: the shipped one's)",
+    )
     ap.add_argument("--onnx", action="store_true", help="run the policy with ONNX Runtime")
     ap.add_argument("--ticks", type=int, default=2000)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     torch.set_num_threads(1)
-    lib = builtin_library()
+    lib = load_library(a.motions)
     cfg = RuntimeCfg(use_onnx=a.onnx)
     rt = Runtime.from_checkpoint(a.policy, lib, cfg) if a.policy.exists() else Runtime(lib)
     skills = ("walk", "kick", "dance", "stand", "kungfu")
