@@ -18,7 +18,8 @@ from switch_app.app.logging import RerunCfg, RerunLogger
 from switch_app.app.server import App, ServerCfg
 from switch_app.app.session import Session
 from switch_app.eval.runtime import Runtime, SwitchSkill
-from switch_app.motion.manifest import load_library
+from switch_app.motion.manifest import BUILTIN, load_library
+from switch_app.policy.policy import Policy
 
 
 def ms_per_call(fn, n: int) -> float:
@@ -45,13 +46,12 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--policy", type=Path, default=None)
     ap.add_argument(
-        "--motions",
-        default="builtin-roll",
-        help="library the policy was trained on (default: the shipped one's)",
+        "--motions", help="library to run on (default: the one the policy was trained on)"
     )
     ap.add_argument("--seconds", type=float, default=5.0)
     args = ap.parse_args()
-    lib = load_library(args.motions)
+    trained = Policy.load(args.policy).trained_motions() if args.policy else BUILTIN
+    lib = load_library(args.motions or trained)
     rt = Runtime.from_checkpoint(args.policy, lib) if args.policy else Runtime(lib)
     session = Session(rt)
     tick = ms_per_call(session.tick, 200)

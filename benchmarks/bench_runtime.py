@@ -18,25 +18,25 @@ import numpy as np
 import torch
 
 from switch_app.eval.runtime import Runtime, RuntimeCfg, SwitchSkill
-from switch_app.motion.manifest import load_library
+from switch_app.motion.manifest import BUILTIN, load_library
+from switch_app.policy.policy import Policy
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", type=Path, default=Path("policies/default/checkpoint.pt"))
     ap.add_argument(
-        "--motions",
-        default="builtin-roll",
-        help="library the policy was trained on (default: the shipped one's)",
+        "--motions", help="library to run on (default: the one the policy was trained on)"
     )
     ap.add_argument("--onnx", action="store_true", help="run the policy with ONNX Runtime")
     ap.add_argument("--ticks", type=int, default=2000)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     torch.set_num_threads(1)
-    lib = load_library(a.motions)
+    policy = a.policy if a.policy.exists() else None
+    lib = load_library(a.motions or (Policy.load(policy).trained_motions() if policy else BUILTIN))
     cfg = RuntimeCfg(use_onnx=a.onnx)
-    rt = Runtime.from_checkpoint(a.policy, lib, cfg) if a.policy.exists() else Runtime(lib)
+    rt = Runtime.from_checkpoint(policy, lib, cfg) if policy else Runtime(lib)
     skills = ("walk", "kick", "dance", "stand", "kungfu")
     tick, pol = [], []
     t0 = time.perf_counter()
