@@ -100,7 +100,9 @@ def _group(joint: str) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", type=Path, required=True, help="checkpoint.pt")
-    ap.add_argument("--motions", default="builtin", help="library name or folder")
+    ap.add_argument(
+        "--motions", help="library to run on (default: the one the policy was trained on)"
+    )
     ap.add_argument("--starts", type=int, default=4, help="start frames per skill")
     ap.add_argument("--seconds", type=float, default=1.0, help="seconds played per start")
     ap.add_argument("--skills", default="", help="comma-separated skills (default: all)")
@@ -111,7 +113,9 @@ def main() -> None:
     policy = Policy.load(a.policy)
     config = torch.load(a.policy, map_location="cpu", weights_only=True).get("config")
     skills = tuple(x for x in a.skills.split(",") if x)
-    res = symmetry(a.motions, policy, config, a.starts, a.seconds, skills)
+    res = symmetry(
+        a.motions or policy.trained_motions(), policy, config, a.starts, a.seconds, skills
+    )
     if a.json:
         print(json.dumps(res, indent=2))
         return

@@ -32,7 +32,7 @@ import numpy as np
 
 from switch_app.eval.runtime import env_cfg_from_checkpoint
 from switch_app.eval.trials import landing
-from switch_app.motion.manifest import load_library
+from switch_app.motion.manifest import BUILTIN, load_library
 from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable
 from switch_app.reference.players import TrajectoryPlayer
@@ -162,7 +162,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", type=Path, help="checkpoint.pt (omit with --zero-action)")
     ap.add_argument("--zero-action", action="store_true", help="PD + balance prior, no policy")
-    ap.add_argument("--motions", default="builtin", help="library name or folder")
+    ap.add_argument(
+        "--motions", help="library to run on (default: the one the policy was trained on)"
+    )
     ap.add_argument("--starts", type=int, default=16, help="start frames per skill")
     ap.add_argument("--skills", default="", help="comma-separated skills (default: all)")
     ap.add_argument("--first-s", type=float, help="start only within each clip's first seconds")
@@ -213,7 +215,7 @@ def main() -> None:
     skills = tuple(x for x in a.skills.split(",") if x)
     tilt = a.anchor_tilt if a.anchor_tilt > 0 else None
     res = survival(
-        a.motions,
+        a.motions or (policy.trained_motions() if policy else BUILTIN),
         policy,
         config,
         a.starts,

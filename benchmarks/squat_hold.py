@@ -21,6 +21,7 @@ import numpy as np
 
 from switch_app.eval.runtime import Runtime, RuntimeCfg
 from switch_app.motion.manifest import load_library
+from switch_app.policy.policy import Policy
 
 JOINTS = ("left_knee", "right_knee", "left_ankle_pitch", "right_ankle_pitch")
 """Joints whose mean action is printed."""
@@ -65,14 +66,17 @@ def squat_hold(
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--policy", type=Path, required=True, help="checkpoint.pt (or its folder)")
-    p.add_argument("--motions", default="builtin", help="motion library (default: builtin)")
+    p.add_argument(
+        "--motions", help="library to run on (default: the one the policy was trained on)"
+    )
     p.add_argument("--skill", default="lie_down", help="skill to start in (default: lie_down)")
     p.add_argument("--frames", type=int, nargs="+", default=[60, 90, 120], help="start frames")
     p.add_argument("--seconds", type=float, default=0.8, help="time to run each start, s")
     p.add_argument("--every", type=int, default=4, help="ticks between printed heights")
     p.add_argument("--json", action="store_true", help="print the records as JSON")
     a = p.parse_args()
-    res = squat_hold(a.policy, a.skill, tuple(a.frames), a.seconds, a.every, a.motions)
+    motions = a.motions or Policy.load(a.policy).trained_motions()
+    res = squat_hold(a.policy, a.skill, tuple(a.frames), a.seconds, a.every, motions)
     if a.json:
         print(json.dumps(res, indent=1))
         return
