@@ -65,7 +65,7 @@ def squat_hold(
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--policy", type=Path, required=True, help="checkpoint.pt (or its folder)")
+    p.add_argument("--policy", type=Path, required=True, help="checkpoint.pt")
     p.add_argument(
         "--motions", help="library to run on (default: the one the policy was trained on)"
     )
