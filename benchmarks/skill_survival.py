@@ -7,8 +7,13 @@ prints, per skill: the share of starts that reach the clip's end, the mean time 
 the mean root-relative body position error and joint error while alive, how far the root
 runs under the reference's where that stands or squats (median and 90th percentile over the
 alive frames whose reference root is above 0.3 m), and where in the clip (quartiles) and why
-the failed starts fell. Use it to find the skill that needs a
-simpler motion or more training before reading Table I numbers.
+the failed starts fell, and how the feet follow the reference's swings: of the steps where a
+reference foot is in the air, the share on which the robot's foot is off the floor too
+("swing air") and how much lower it is on average ("swing dz"). A policy can complete a
+skill without doing it: the default policy of session 31 (v77) keeps its kicking foot on
+the floor and shuffles through walk, which neither completion nor the keypoint error shows.
+Use it to find the skill that needs a simpler motion or more training before reading
+Table I numbers.
 
     python benchmarks/skill_survival.py --policy policies/default/checkpoint.pt
     python benchmarks/skill_survival.py --zero-action      # PD + balance prior only
@@ -34,7 +39,7 @@ from switch_app.eval.runtime import env_cfg_from_checkpoint
 from switch_app.eval.trials import landing
 from switch_app.motion.manifest import BUILTIN, load_library
 from switch_app.policy.policy import Policy
-from switch_app.reference.frame import FrameTable
+from switch_app.reference.frame import FrameTable, keypoint_names
 from switch_app.reference.players import TrajectoryPlayer
 from switch_app.sim.env import TerminationCfg, TrackingEnv
 from switch_app.train.config import PRESETS
@@ -75,6 +80,7 @@ def survival(
     """
     lib = load_library(lib_name)
     table = FrameTable(lib)
+    feet = [keypoint_names().index(f) for f in ("left_ankle_roll_link", "right_ankle_roll_link")]
     out = {}
     for s, clip in enumerate(lib.clips):
         if skills and clip.name not in skills:
@@ -119,12 +125,20 @@ def survival(
         low: list[np.ndarray] = []
         fell = np.zeros(starts, bool)
         reasons: dict[str, int] = {}
+        swing = [0, 0, 0.0]  # reference-swing foot steps, of them robot foot in the air, sum dz
         while alive.any():
             act = policy.act(obs) if policy is not None else np.zeros((starts, 29))
-            ref_z = env.source.current().root_pos_w[:, 2].copy()  # this step's target
+            ref = env.source.current()  # this step's targets
+            ref_z = ref.root_pos_w[:, 2].copy()
+            ref_feet_z = ref.body_pos_w[:, feet, 2].copy()
+            ref_air = ~ref.contact.astype(bool) & alive[:, None]
             obs, _, done, ex = env.step(act)
+            st = env.robot_state()
+            swing[0] += int(ref_air.sum())
+            swing[1] += int((ref_air & ~st.foot_contact.astype(bool)).sum())
+            swing[2] += float((st.body_pos_w[:, feet, 2] - ref_feet_z)[ref_air].sum())
             raised = alive & (ref_z > cfg.termination.sink_min_ref_height)
-            low.append((ref_z - env.robot_state().root_pos_w[:, 2])[raised])
+            low.append((ref_z - st.root_pos_w[:, 2])[raised])
             errs += ex["errors"]["mpbpe"] * alive
             joint_errs += ex["errors"]["mpjpe"] * alive
             steps += alive
@@ -143,6 +157,12 @@ def survival(
             # Where in the clip the failed starts fell (s from the clip's start), and why.
             "fail_clip_s": sorted(((begin + steps)[fell] * cfg.dt).round(2).tolist()),
             "fail_reasons": {k: v for k, v in reasons.items() if v},
+            # Steps where a reference foot is in the air (its swing): the share of them the
+            # robot's foot is off the floor too, and how much lower it is on average (m).
+            # A policy that shuffles or keeps a kicking foot down survives but scores low.
+            "swing_steps": swing[0],
+            "swing_air": swing[1] / swing[0] if swing[0] else None,
+            "swing_dz_m": swing[2] / swing[0] if swing[0] else None,
             # Lying starts by how they lie: [completed, starts].
             "by_landing": {
                 side: [int((m & ~fell).sum()), int(m.sum())]
@@ -232,7 +252,7 @@ def main() -> None:
         return
     head = (
         f"{'skill':<10} {'completed':>9} {'survived s':>10} {'to play s':>9} {'mpbpe m':>8}"
-        f" {'mpjpe rad':>9} {'root low m':>11}"
+        f" {'mpjpe rad':>9} {'root low m':>11} {'swing air':>9} {'swing dz m':>10}"
     )
     print(f"{head}  falls at clip s (quartiles), by reason")
     for name, r in res.items():
@@ -240,10 +260,12 @@ def main() -> None:
         where = "/".join(f"{t:.1f}" for t in at) or "-"
         why = ", ".join(f"{k} {v}" for k, v in r["fail_reasons"].items())
         low = "/".join(f"{x:.3f}" for x in r["root_low_m"]) if r["root_low_m"] else "-"
+        air = "-" if r["swing_air"] is None else f"{100 * r['swing_air']:.0f}%"
+        dz = "-" if r["swing_dz_m"] is None else f"{r['swing_dz_m']:+.3f}"
         print(
             f"{name:<10} {100 * r['completed']:>8.0f}% {r['survived_s']:>10.2f}"
             f" {r['to_play_s']:>9.2f} {r['mpbpe']:>8.3f} {r['mpjpe']:>9.3f} {low:>11}"
-            f"  {where} {why}"
+            f" {air:>9} {dz:>10}  {where} {why}"
         )
         if r["by_landing"]:
             lying = ", ".join(f"{k} {c}/{n}" for k, (c, n) in r["by_landing"].items())
