@@ -70,6 +70,15 @@ class TerminationCfg:
     Without it a robot that stays lying while its reference sits up (mean keypoint error
     0.27 m, root height 6 cm) is not stopped until the reference rises 8 s later, too late
     for the termination penalty to reach the sit-up or for the sampler to blame it."""
+    foot_height_threshold: float | None = None
+    """|robot foot z - reference foot z| (either foot) that ends an episode, m; None: off.
+    BeyondMimic ends on its end-effectors' height error (``ee_body_pos``, 0.25 m). Without it
+    the mean keypoint error let every policy through session 35 keep a kicking foot on the
+    floor while the reference's was 0.30 m up (v77: the right foot 0.28-0.30 m under it for
+    the whole extension, counted as a completed kick). Counted only where the reference root
+    is raised (``sink_min_ref_height``), so lying, rolling and sitting frames, whose feet a
+    fallen robot places anywhere, never trip it, and like the anchor tilt it waits out
+    buffers and ``tilt_grace_steps``."""
     tilt_grace_steps: int = 25
     """Steps after a buffer segment (reference ``kappa`` > 0) before the anchor tilt (and the
     root sink) counts again (25 = 0.5 s, the scheduler's ``settle_steps``). A cross-skill hop
@@ -465,6 +474,11 @@ class TrackingEnv:
         if term.anchor_tilt_threshold is not None:
             tilted = self.anchor_tilt(robot, ref) > term.anchor_tilt_threshold
             reasons["anchor_tilt"] = settled & tilted
+        if term.foot_height_threshold is not None:
+            feet = self._groups["feet"]
+            dz = np.abs(robot.body_pos_w[:, feet, 2] - ref.body_pos_w[:, feet, 2]).max(axis=1)
+            raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
+            reasons["foot_height"] = settled & raised & (dz > term.foot_height_threshold)
         if bad_state.any():
             self.state[bad_state] = 0.0  # replaced by the reset that follows
         failed = np.logical_or.reduce(list(reasons.values()))

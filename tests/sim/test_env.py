@@ -44,3 +44,29 @@ def test_time_out_at_end_of_reference():
         assert done.any() == (k == 18)
     assert extras["time_outs"].all() and not any(v.any() for v in extras["reasons"].values())
     env.close()
+
+
+def test_foot_height_ends_a_foot_left_on_the_floor_under_a_raised_reference():
+    """foot_height_threshold: off by default; a raised reference's lifted foot left down ends."""
+    import dataclasses
+
+    env = make_synthetic_env(3)
+    try:
+        env.reset_all()
+        robot, ref = env.robot_state(), env.source.current()
+        assert "foot_height" not in env._failures(robot, ref)[1]  # off by default
+        term = dataclasses.replace(
+            env.cfg.termination, foot_height_threshold=0.25, tilt_grace_steps=0
+        )
+        env.cfg = dataclasses.replace(env.cfg, termination=term)
+        assert not env._failures(robot, ref)[1]["foot_height"].any()  # on the reference
+        right = env._groups["feet"][1]
+        body = ref.body_pos_w.copy()
+        body[:, right, 2] += [0.30, 0.20, 0.30]  # the reference kicks; the robot's foot stays
+        root = ref.root_pos_w.copy()
+        root[2, 2] = 0.2  # env 2's reference lies on the floor: its feet are not checked
+        kicked = dataclasses.replace(ref, body_pos_w=body, root_pos_w=root)
+        _, reasons = env._failures(robot, kicked)
+    finally:
+        env.close()
+    assert reasons["foot_height"].tolist() == [True, False, False]
