@@ -35,7 +35,9 @@ HELD = ("stand", "kungfu", "kick", "lie_down")
 """Skills the shipped policy (v77 at 3.35 M on builtin-roll, session 31; v73, v66, v29 and v14
 before it) switches into from stand live and plays to their end without a fall or an
 e-stop (walk and dance, 13 s each, did too for v66; left out for time); the session-3
-policy held only stand and kungfu (its lie_down was e-stopped three times)."""
+policy held only stand and kungfu (its lie_down was e-stopped three times). Held is not
+performed: v77 keeps its kicking foot on the floor through the kick (session 35,
+``benchmarks/balance_trace.py``), which no check here measures."""
 
 
 @pytest.mark.parametrize("skill", HELD)
