@@ -29,6 +29,7 @@ from switch_app.motion.manifest import load_library
 from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable, keypoint_names, yaw_of
 from switch_app.reference.players import TrajectoryPlayer
+from switch_app.robot import g1
 from switch_app.sim.env import TerminationCfg, TrackingEnv
 
 FIELDS = (
@@ -42,8 +43,7 @@ FIELDS = (
     "rfoot_z_m",
     "root_z_m",
 )
-"""Recorded per step: robot minus reference (feet: the ankle roll links)."""
-FEET = ("left_ankle_roll_link", "right_ankle_roll_link")
+"""Recorded per step: robot minus reference (feet: the robot config's ``feet``, left, right)."""
 
 
 def roll_pitch(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -89,7 +89,7 @@ def trace(policy: Policy, lib_name: str, skill: str, starts: int, first_s: float
     fell = np.zeros(starts, bool)
     steps = np.zeros(starts, int)
     rows: dict[str, list[np.ndarray]] = {k: [] for k in ("clip_s", *FIELDS)}
-    feet = [keypoint_names().index(f) for f in FEET]
+    feet = [keypoint_names().index(f) for f in g1.robot_cfg().feet]
     while alive.any():
         ref = env.source.current()
         obs, _, done, ex = env.step(policy.act(obs))

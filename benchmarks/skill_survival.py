@@ -41,6 +41,7 @@ from switch_app.motion.manifest import BUILTIN, load_library
 from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable, keypoint_names
 from switch_app.reference.players import TrajectoryPlayer
+from switch_app.robot import g1
 from switch_app.sim.env import TerminationCfg, TrackingEnv
 from switch_app.train.config import PRESETS
 
@@ -80,7 +81,7 @@ def survival(
     """
     lib = load_library(lib_name)
     table = FrameTable(lib)
-    feet = [keypoint_names().index(f) for f in ("left_ankle_roll_link", "right_ankle_roll_link")]
+    feet = [keypoint_names().index(f) for f in g1.robot_cfg().feet]  # left, right
     out = {}
     for s, clip in enumerate(lib.clips):
         if skills and clip.name not in skills:
