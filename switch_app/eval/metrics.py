@@ -15,6 +15,9 @@ positions per frame, world frame):
 - ``E_mpbae``    = mean_k || d2p_k - d2p^_k ||, d2p_t = p_{t+2} - 2 p_{t+1} + p_t  (m/frame^2)
 - ``NR``         = 1/T sum_t r_t / r_max, r_max = sum of the positive task weights (every
   task kernel is exp(-x) <= 1, penalties are <= 0), so r_bar_t <= 1.
+- ``swing air``  = of the frames where a reference foot is in the air (swings begun within
+  the trial, :func:`begun_swings`), the share where the robot's is off the floor too. Ours,
+  not the paper's: it tells whether a skill is performed, not only survived.
 
 A trial fails at the first imitation frame whose ``E_mpbpe`` exceeds 0.5 m (paper: "average
 body position error relative to the root frame exceeds 0.5 meters at any point").
@@ -157,6 +160,34 @@ def rising_edges(flag: np.ndarray) -> np.ndarray:
     """Return the indices where a (T,) bool flag turns on (on at frame 0 counts)."""
     f = np.asarray(flag, dtype=bool)
     return np.flatnonzero(f & ~np.concatenate([[False], f[:-1]]))
+
+
+def begun_swings(ref_air: np.ndarray) -> np.ndarray:
+    """(T, F) bool: the frames of the reference's foot swings that begin within the trace.
+
+    ``ref_air`` (T, F) marks the frames where a reference foot is off the floor; a swing is
+    a run of them. One already under way at frame 0 is left out: a trial that starts there
+    puts the robot's foot in the air with the reference's (reference state initialisation),
+    so that swing would count as lifted whatever the policy does.
+    """
+    air = np.asarray(ref_air, dtype=bool)
+    out = air.copy()
+    for f in range(air.shape[1]):
+        if len(air) and air[0, f]:
+            down = np.flatnonzero(~air[:, f])
+            out[: down[0] if len(down) else len(air), f] = False
+    return out
+
+
+def swing_air(ref_air: np.ndarray, robot_air: np.ndarray, mask: np.ndarray) -> tuple[int, int]:
+    """Return (frames the robot's foot is off the floor, frames) over the reference's swings.
+
+    Counted are the frames of :func:`begun_swings` within ``mask`` (T,), per foot. Their share
+    tells a step or a kick from a shuffle or a sway on both feet, which completion, SSR and
+    E_g-mpbpe do not: one foot 0.3 m off of 15 keypoints moves the mean by 0.02 m.
+    """
+    swings = begun_swings(ref_air) & np.asarray(mask, dtype=bool)[:, None]
+    return int((swings & np.asarray(robot_air, dtype=bool)).sum()), int(swings.sum())
 
 
 def resume_index(ok: np.ndarray, start: int, hold: int) -> int | None:

@@ -38,9 +38,13 @@ EXTRA_COLUMNS = (
     ("falls_per_min", "falls/min"),
     ("estops", "e-stops"),
     ("recoveries", "recoveries"),
+    ("swing_air", "swing air (%)"),
+    ("swing_air_by_skill", "swing air by skill (%)"),
 )
 """Columns after the paper's: SSR's interval, per-switch success, mean time to reach a
-target, event counts."""
+target, event counts, and how often the robot's foot was off the floor where the
+reference's swung (``metrics.swing_air``): a policy that shuffles, or sways on both feet
+through a kick, completes its trials with a low swing air."""
 CONFIDENCE = 0.95
 """Level of the Wilson score intervals given with SSR and the recovery rate."""
 
@@ -87,6 +91,11 @@ class LevelSummary:
     recoveries: int
     frames: int
     """Imitation frames pooled into NR and the position errors."""
+    swing_air: float = float("nan")
+    """Frames of the reference's foot swings on which the robot's foot was off the floor, %
+    (pooled over the level's trials, ``TrialResult.swings``)."""
+    swing_air_by_skill: dict[str, float] = field(default_factory=dict)
+    """The same per reference skill, in order of first appearance, %."""
 
 
 def _mean(xs: Sequence[float]) -> float:
@@ -115,7 +124,22 @@ def summarise_level(policy: str, level: str, results: Sequence[TrialResult]) -> 
         estops=sum(r.estops for r in results),
         recoveries=sum(r.recoveries for r in results),
         frames=sum(r.sums["nr"][1] for r in results),
+        **_swing_air(results),
     )
+
+
+def _swing_air(results: Sequence[TrialResult]) -> dict:
+    """Pool the trials' swing counts into ``swing_air`` and ``swing_air_by_skill`` (%)."""
+    pooled: dict[str, list[int]] = {}
+    for r in results:
+        for skill, (air, n) in r.swings.items():
+            acc = pooled.setdefault(skill, [0, 0])
+            acc[0], acc[1] = acc[0] + air, acc[1] + n
+    air, n = sum(a for a, _ in pooled.values()), sum(m for _, m in pooled.values())
+    return {
+        "swing_air": 100.0 * air / n if n else float("nan"),
+        "swing_air_by_skill": {k: 100.0 * a / m for k, (a, m) in pooled.items()},
+    }
 
 
 def summarise(results: Sequence[TrialResult]) -> list[LevelSummary]:
@@ -131,16 +155,18 @@ def _fmt_interval(ci: tuple[float, float]) -> str:
     return "–" if math.isnan(ci[0]) else f"{ci[0]:.0f}–{ci[1]:.0f}"
 
 
-def _fmt(v: float | tuple[float, float], key: str) -> str:
+def _fmt(v: float | tuple[float, float] | dict[str, float], key: str) -> str:
     if isinstance(v, tuple):
         return _fmt_interval(v)
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {x:.0f}" for k, x in v.items()) or "–"
     if isinstance(v, float) and math.isnan(v):
         return "–"
     if key in ("falls", "estops", "recoveries"):
         return str(int(v))
     return (
         f"{v:.2f}"
-        if key in ("ssr", "switch_rate", "time_to_reach", "falls_per_min")
+        if key in ("ssr", "switch_rate", "time_to_reach", "falls_per_min", "swing_air")
         else f"{v:.3f}"
     )
 

@@ -117,6 +117,11 @@ class TrialResult:
     paths: list[tuple[float, str, str]] = field(default_factory=list)
     """(t, trigger, path) of every path the scheduler installed, and (t, ``estop``, reason)
     of its e-stops: what to read when tracing a failed trial (``path_summary``)."""
+    swings: dict[str, tuple[int, int]] = field(default_factory=dict)
+    """Reference skill -> (frames the robot's foot was off the floor, frames) over the
+    reference's foot swings (``metrics.swing_air``): imitation frames up to the failure,
+    under a raised reference (root above ``TerminationCfg.sink_min_ref_height``), outside
+    e-stops."""
 
     def to_dict(self) -> dict:
         """Return a JSON-able dict (the plan inlined)."""
@@ -135,7 +140,10 @@ class Recorder:
     def __init__(self, exclude_estop: bool = False) -> None:
         self.exclude_estop = exclude_estop
         """Damping frames do not count as imitation."""
-        extra = ("t", "skill", "kappa", "damping", "mpbpe", "g_mpbpe")
+        extra = (
+            *("t", "skill", "kappa", "damping", "mpbpe", "g_mpbpe"),
+            *("ref_foot_air", "robot_foot_air"),
+        )
         self.rows: dict[str, list] = {k: [] for k in (*self.FIELDS, *extra)}
         self.paths: list[tuple[float, str, str]] = []
         """Scheduler plans and e-stops, see ``TrialResult.paths``."""
@@ -161,6 +169,8 @@ class Recorder:
             "kappa": snap["kappa"],
             "mpbpe": snap["errors"]["mpbpe"],
             "g_mpbpe": snap["errors"]["g_mpbpe"],
+            "ref_foot_air": ~np.asarray(ref.contact[0], dtype=bool),
+            "robot_foot_air": ~np.asarray(robot.foot_contact[0], dtype=bool),
         }
         for k, v in row.items():
             self.rows[k].append(np.array(v, copy=True) if isinstance(v, np.ndarray) else v)
@@ -341,6 +351,7 @@ def _result(runtime, rec, plan, cfg, who, marks, outcome) -> TrialResult:
         marks.append((float(t[i]), "estop", ""))
     resume = _resume_time(rec, plan, cfg, env_cfg.dt)
     landed, stood_up = _landing(rec, cfg, fall_starts, env_cfg.dt)
+    swings = _swings(rec, fail, env_cfg.termination.sink_min_ref_height)
     series = None
     if keep:
         series = {k: np.round(rec.array(k), 4).tolist() for k in ("t", "mpbpe", "g_mpbpe")}
@@ -360,8 +371,29 @@ def _result(runtime, rec, plan, cfg, who, marks, outcome) -> TrialResult:
         marks=sorted(marks),
         series=series,
         paths=rec.paths,
+        swings=swings,
         **ev,
     )
+
+
+def _swings(rec: Recorder, fail: int | None, raised: float) -> dict[str, tuple[int, int]]:
+    """Per reference skill, ``metrics.swing_air`` over the trial's counted frames.
+
+    Counted: imitation frames up to the failure, under a raised reference, not damped (an
+    e-stop holds the reference, often mid-swing, while the robot goes limp).
+    """
+    mask = rec.array("imitating").astype(bool) & ~rec.array("damping").astype(bool)
+    mask &= rec.array("ref_root_pos_w")[:, 2] > raised
+    if fail is not None:
+        mask[fail + 1 :] = False
+    skill = rec.array("skill")
+    ref_air, robot_air = rec.array("ref_foot_air"), rec.array("robot_foot_air")
+    out = {}
+    for name in dict.fromkeys(skill.tolist()):
+        air, n = metrics.swing_air(ref_air, robot_air, mask & (skill == name))
+        if n:
+            out[name] = (air, n)
+    return out
 
 
 # --- workers ------------------------------------------------------------------------------------

@@ -138,3 +138,30 @@ def test_eval_trace_sums_cut_at_failure_and_pool_by_frames():
     # NR over 2 + 4 frames: (1 + 3) / 6
     assert pooled["nr"] == pytest.approx(4 / 6)
     assert pooled["mpbpe"] == pytest.approx(0.1)
+
+
+def test_eval_swings_under_way_at_the_start_are_left_out():
+    # Left foot: in the air from frame 0 to 2 (under way at the start), again 5-6.
+    # Right foot: on the floor, then in the air 3-7 to the end.
+    ref_air = np.zeros((8, 2), bool)
+    ref_air[0:3, 0] = ref_air[5:7, 0] = ref_air[3:, 1] = True
+    begun = m.begun_swings(ref_air)
+    assert begun[:, 0].tolist() == [False] * 5 + [True, True, False]
+    assert begun[:, 1].tolist() == ref_air[:, 1].tolist()
+    assert not m.begun_swings(np.ones((4, 2), bool)).any()  # never down: nothing begins
+
+
+def test_eval_swing_air_counts_robot_lift_within_the_mask():
+    ref_air = np.zeros((6, 2), bool)
+    ref_air[2:5, 1] = True  # one right-foot swing of 3 frames
+    shuffle = np.zeros((6, 2), bool)
+    step = shuffle.copy()
+    step[3:5, 1] = True  # lifts a frame late
+    everything = np.ones(6, bool)
+    assert m.swing_air(ref_air, shuffle, everything) == (0, 3)
+    assert m.swing_air(ref_air, step, everything) == (2, 3)
+    # The left foot in the air where the reference's is down does not count.
+    assert m.swing_air(ref_air, step | np.array([[True, False]] * 6), everything) == (2, 3)
+    cut = everything.copy()
+    cut[4:] = False  # e.g. a failure at frame 3
+    assert m.swing_air(ref_air, step, cut) == (1, 2)

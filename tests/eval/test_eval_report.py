@@ -25,7 +25,16 @@ KEYS = ("nr", "g_mpbpe", "mpbpe", "mpjpe", "mpjve", "mpbve", "mpbae")
 
 
 def _result(
-    policy, level, index, success, err, frames=10, mode="scheduler", resume=None, landed=None
+    policy,
+    level,
+    index,
+    success,
+    err,
+    frames=10,
+    mode="scheduler",
+    resume=None,
+    landed=None,
+    swings=None,
 ):
     plan = TrialPlan(level, index, "stand", 3, ("walk",) * {"easy": 1, "hard": 3}.get(level, 0))
     n = len(plan.targets)
@@ -48,6 +57,7 @@ def _result(
         duration=3.0,
         marks=[(0.5, "command", "walk"), (2.0, "reached", "walk")],
         series={"t": [0.02, 0.04], "mpbpe": [0.1, 0.2], "g_mpbpe": [0.1, 0.3]},
+        swings=swings or {},
     )
 
 
@@ -75,6 +85,20 @@ def test_eval_summary_pools_frames_and_counts_successes():
     assert a.mpbpe == pytest.approx(0.325)
     assert a.time_to_reach == pytest.approx(1.5) and a.falls == 1 and a.frames == 40
     assert a.falls_per_min == pytest.approx(60.0 * 1 / (2 * 3.0))  # 1 fall in 6 s
+
+
+def test_eval_swing_air_pools_frames_per_skill_and_shows_in_the_table():
+    rs = [
+        _result("a", "easy", 0, True, 0.1, swings={"walk": (10, 40), "kick": (0, 30)}),
+        _result("a", "easy", 1, True, 0.1, swings={"walk": (30, 40)}),
+        _result("a", "hard", 0, True, 0.1),  # no swing reached: no figure, not 0 %
+    ]
+    easy, hard = summarise(rs)
+    assert easy.swing_air == pytest.approx(100 * 40 / 110)
+    assert easy.swing_air_by_skill == pytest.approx({"walk": 50.0, "kick": 0.0})
+    assert np.isnan(hard.swing_air) and hard.swing_air_by_skill == {}
+    line = next(ln for ln in markdown_table([easy, hard]).splitlines() if "(n=2)" in ln)
+    assert line.endswith("| 36.36 | walk 50, kick 0 |")
 
 
 def test_eval_markdown_table_has_the_paper_layout():

@@ -270,3 +270,26 @@ def test_eval_plans_only_the_skills_a_command_reaches(capsys):
     seven = builtin_library()
     assert list(skill_lengths(parse(["eval"]), seven)) == list(seven.skill_names)
     assert capsys.readouterr().err == ""
+
+
+def test_eval_trial_counts_the_reference_swings_it_plays(runtime):
+    from switch_app.eval.trials import Recorder, _swings
+
+    table = runtime.table
+    walk = table.library.clips[table.library.skill_names.index("walk")]
+    lift = int(np.flatnonzero(~walk.contact.all(axis=1))[0])  # walk's first swing
+    runtime.start_at("walk", lift - 10)
+    rec, frames = Recorder(), []
+    for _ in range(60):  # without a policy the robot drifts: replans, then an e-stop
+        snap = runtime.tick()
+        rec.add(runtime, snap)
+        frames.append(snap["ref_frame"])
+    ref_air = rec.array("ref_foot_air")
+    np.testing.assert_array_equal(ref_air, ~table.contact[frames].astype(bool))
+    counted = _swings(rec, None, raised=0.3)
+    assert set(counted) == {"walk"}
+    air, n = counted["walk"]
+    tracked = ~rec.array("damping")  # damped, the robot is not asked to lift its foot
+    assert rec.array("damping").any() and n == (ref_air & tracked[:, None]).sum() > 0
+    assert air == (ref_air & rec.array("robot_foot_air") & tracked[:, None]).sum()
+    assert _swings(rec, 5, raised=0.3) == {}  # failed before the swing began
