@@ -39,7 +39,7 @@ EXTRA_COLUMNS = (
     ("estops", "e-stops"),
     ("recoveries", "recoveries"),
     ("swing_air", "swing air (%)"),
-    ("swing_air_by_skill", "swing air by skill (%)"),
+    ("swing_air_by_skill", "swing air by skill (% of frames)"),
 )
 """Columns after the paper's: SSR's interval, per-switch success, mean time to reach a
 target, event counts, and how often the robot's foot was off the floor where the
@@ -96,6 +96,9 @@ class LevelSummary:
     (pooled over the level's trials, ``TrialResult.swings``)."""
     swing_air_by_skill: dict[str, float] = field(default_factory=dict)
     """The same per reference skill, in order of first appearance, %."""
+    swing_frames_by_skill: dict[str, int] = field(default_factory=dict)
+    """Swing frames each of those is over: level trials end soon after their last target
+    is reached, so a seed's 50 trials hold a few hundred per skill, an easy level fewer."""
 
 
 def _mean(xs: Sequence[float]) -> float:
@@ -139,6 +142,7 @@ def _swing_air(results: Sequence[TrialResult]) -> dict:
     return {
         "swing_air": 100.0 * air / n if n else float("nan"),
         "swing_air_by_skill": {k: 100.0 * a / m for k, (a, m) in pooled.items()},
+        "swing_frames_by_skill": {k: m for k, (_, m) in pooled.items()},
     }
 
 
@@ -155,11 +159,9 @@ def _fmt_interval(ci: tuple[float, float]) -> str:
     return "–" if math.isnan(ci[0]) else f"{ci[0]:.0f}–{ci[1]:.0f}"
 
 
-def _fmt(v: float | tuple[float, float] | dict[str, float], key: str) -> str:
+def _fmt(v: float | tuple[float, float], key: str) -> str:
     if isinstance(v, tuple):
         return _fmt_interval(v)
-    if isinstance(v, dict):
-        return ", ".join(f"{k} {x:.0f}" for k, x in v.items()) or "–"
     if isinstance(v, float) and math.isnan(v):
         return "–"
     if key in ("falls", "estops", "recoveries"):
@@ -178,12 +180,19 @@ def _best(rows: Sequence[LevelSummary], key: str, higher: bool) -> float | None:
     return max(vals) if higher else min(vals)
 
 
+def _by_skill(r: LevelSummary) -> str:
+    """``walk 4 (388), kick 8 (197)``: swing air per skill, % (of that many swing frames)."""
+    cells = [f"{k} {v:.0f} ({r.swing_frames_by_skill[k]})" for k, v in r.swing_air_by_skill.items()]
+    return ", ".join(cells) or "–"
+
+
 def _row(r: LevelSummary, peers: Sequence[LevelSummary]) -> str:
     cells = [f"{r.policy} (n={r.trials})"]
     for key, _, higher in COLUMNS:
         text, best = _fmt(getattr(r, key), key), _best(peers, key, higher)
         cells.append(f"**{text}**" if best is not None and text == _fmt(best, key) else text)
-    cells += [_fmt(getattr(r, key), key) for key, _ in EXTRA_COLUMNS]
+    for key, _ in EXTRA_COLUMNS:
+        cells.append(_by_skill(r) if key == "swing_air_by_skill" else _fmt(getattr(r, key), key))
     return "| " + " | ".join(cells) + " |"
 
 

@@ -98,7 +98,7 @@ def test_eval_swing_air_pools_frames_per_skill_and_shows_in_the_table():
     assert easy.swing_air_by_skill == pytest.approx({"walk": 50.0, "kick": 0.0})
     assert np.isnan(hard.swing_air) and hard.swing_air_by_skill == {}
     line = next(ln for ln in markdown_table([easy, hard]).splitlines() if "(n=2)" in ln)
-    assert line.endswith("| 36.36 | walk 50, kick 0 |")
+    assert line.endswith("| 36.36 | walk 50 (80), kick 0 (30) |")
 
 
 def test_eval_markdown_table_has_the_paper_layout():
