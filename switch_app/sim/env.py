@@ -79,6 +79,15 @@ class TerminationCfg:
     is raised (``sink_min_ref_height``), so lying, rolling and sitting frames, whose feet a
     fallen robot places anywhere, never trip it, and like the anchor tilt it waits out
     buffers and ``tilt_grace_steps``."""
+    swing_contact_steps: int | None = None
+    """Steps a robot foot may stay on the floor while the reference's is in the air before
+    the episode ends; None: off. Walk's swing foot rises 0.05 m (``builtin.LIFT``), far
+    under any height threshold, and every policy through session 35 slid its feet instead
+    of stepping (skill_survival's swing air: walk 10-13 %, the swing foot 3-4 cm under the
+    reference's). 10 (0.2 s) lets a late lift through and ends a shuffle or a kick left on
+    the floor. Counted per foot on consecutive steps, only under a raised reference
+    (``sink_min_ref_height``) and, like the anchor tilt, after buffers and
+    ``tilt_grace_steps``."""
     tilt_grace_steps: int = 25
     """Steps after a buffer segment (reference ``kappa`` > 0) before the anchor tilt (and the
     root sink) counts again (25 = 0.5 s, the scheduler's ``settle_steps``). A cross-skill hop
@@ -210,6 +219,8 @@ class TrackingEnv:
         """Policy steps since the reference last was in a buffer segment (tilt grace)."""
         self._settle_left = np.zeros(n, np.int64)
         """Policy steps left before a perturbed lying start can fail on keypoints or tilt."""
+        self._swing_down = np.zeros((n, 2), np.int64)
+        """Per foot, consecutive steps on the floor while the reference's foot is in the air."""
         self._models = [self.model] * n  # rollout with skip_checks wants one model per env
         fs = cfg.lying_start.fallen_states
         self.fallen = None if fs is None else load_fallen_states(paths.REPO_ROOT / fs)
@@ -372,6 +383,7 @@ class TrackingEnv:
         self.prev_action[ids] = 0.0
         self.episode_length[ids] = 0
         self._since_buffer[ids] = self.cfg.termination.tilt_grace_steps
+        self._swing_down[ids] = 0
         self.xfrc[ids] = 0.0
         p = obs_terms.proprio(
             self._subset_state(ids), self.prev_action[ids], self.default_joint_pos, self.cfg.obs
@@ -479,6 +491,12 @@ class TrackingEnv:
             dz = np.abs(robot.body_pos_w[:, feet, 2] - ref.body_pos_w[:, feet, 2]).max(axis=1)
             raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
             reasons["foot_height"] = settled & raised & (dz > term.foot_height_threshold)
+        if term.swing_contact_steps is not None:
+            down = ~ref.contact.astype(bool) & robot.foot_contact.astype(bool)
+            self._swing_down = np.where(down, self._swing_down + 1, 0)
+            raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
+            late = self._swing_down.max(axis=1) > term.swing_contact_steps
+            reasons["swing_contact"] = settled & raised & late
         if bad_state.any():
             self.state[bad_state] = 0.0  # replaced by the reset that follows
         failed = np.logical_or.reduce(list(reasons.values()))

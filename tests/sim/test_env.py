@@ -70,3 +70,35 @@ def test_foot_height_ends_a_foot_left_on_the_floor_under_a_raised_reference():
     finally:
         env.close()
     assert reasons["foot_height"].tolist() == [True, False, False]
+
+
+def test_swing_contact_ends_a_foot_kept_down_through_the_references_swing():
+    """swing_contact_steps: off by default; counted per foot on consecutive steps."""
+    import dataclasses
+
+    env = make_synthetic_env(3)
+    try:
+        env.reset_all()
+        robot, ref = env.robot_state(), env.source.current()
+        assert "swing_contact" not in env._failures(robot, ref)[1]  # off by default
+        term = dataclasses.replace(env.cfg.termination, swing_contact_steps=3, tilt_grace_steps=0)
+        env.cfg = dataclasses.replace(env.cfg, termination=term)
+        planted = dataclasses.replace(robot, foot_contact=np.ones((3, 2), bool))
+        contact = np.ones((3, 2), bool)
+        contact[:, 1] = False  # the reference swings its right foot in every env
+        root = ref.root_pos_w.copy()
+        root[2, 2] = 0.2  # env 2's reference lies on the floor: not checked
+        swing = dataclasses.replace(ref, contact=contact, root_pos_w=root)
+        lifted = planted.foot_contact.copy()
+        lifted[1, 1] = False  # env 1 lifts its right foot on the 3rd step
+        hits = []
+        for k in range(5):
+            r = planted if k != 2 else dataclasses.replace(planted, foot_contact=lifted)
+            hits.append(env._failures(r, swing)[1]["swing_contact"].tolist())
+        env._reset(np.array([0]))
+        after_reset = env._failures(planted, swing)[1]["swing_contact"].tolist()
+    finally:
+        env.close()
+    # env 0 keeps the foot down: ends on its 4th step; env 1's count restarts after its lift.
+    assert hits == [[False] * 3] * 3 + [[True, False, False]] * 2
+    assert after_reset == [False, False, False]
