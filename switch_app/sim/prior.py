@@ -39,6 +39,14 @@ class BalancePriorCfg:
     """Clip on each corrected target, rad: far off balance the prior only saturates joints."""
     min_root_height: float = 0.5
     """The prior is active only while the reference root is above this height, m."""
+    support: str = "feet"
+    """What the COM is balanced over. ``feet``: the mean of both feet, corrections on both
+    ankles (every policy through session 36). ``stance``: the feet the reference stands on
+    (its contact flags; both when it has none), corrections on their ankles only. On one
+    leg ``feet`` counts the swing foot: a kicking foot 0.2 m behind or beside the
+    reference's reads as a 0.1 m COM error, 2 rad of ankle target at ``com_gain`` (clipped
+    to ``max_correction``), put on the stance ankle and on the lifted one, which carries
+    nothing."""
 
 
 @dataclass(frozen=True)
@@ -58,8 +66,9 @@ def balance_correction(
 ) -> np.ndarray:
     """Return (N, 29) additive PD-target corrections."""
     n = len(robot.qpos)
-    rel_r = robot.com_pos_w - robot.body_pos_w[:, idx.feet].mean(1)
-    rel_f = ref.com_pos_w - ref.body_pos_w[:, idx.feet].mean(1)
+    w = _support_weights(ref, cfg.support)  # (N, 2) per foot, rows sum to 1
+    rel_r = robot.com_pos_w - np.einsum("nf,nfk->nk", w, robot.body_pos_w[:, idx.feet])
+    rel_f = ref.com_pos_w - np.einsum("nf,nfk->nk", w, ref.body_pos_w[:, idx.feet])
     e = (
         vec_to_local(rel_r[:, None], robot.root_quat_w)
         - vec_to_local(rel_f[:, None], ref.root_quat_w)
@@ -75,12 +84,25 @@ def balance_correction(
     out = np.zeros((n, 29))
     ax = cfg.com_gain * e[:, 0] + cfg.com_vel_gain * ev[:, 0]
     ay = cfg.com_gain * e[:, 1] + cfg.com_vel_gain * ev[:, 1]
-    out[:, idx.ankle_pitch] += ax[:, None]
-    out[:, idx.ankle_roll] -= ay[:, None]
+    on = (w > 0).astype(np.float64)  # the ankles of the feet that carry the body
+    out[:, idx.ankle_pitch] += ax[:, None] * on
+    out[:, idx.ankle_roll] -= ay[:, None] * on
     tilt = np.arcsin(np.clip(tr[:, :2], -1, 1)) - np.arcsin(np.clip(tf[:, :2], -1, 1))
     out[:, idx.waist_pitch] -= cfg.torso_gain * tilt[:, 0]
     out[:, idx.waist_roll] += cfg.torso_gain * tilt[:, 1]
     return np.clip(out, -cfg.max_correction, cfg.max_correction) * gate
+
+
+def _support_weights(ref: ReferenceFrame, support: str) -> np.ndarray:
+    """Return (N, 2) weights of the left and right foot in the support point (rows sum to 1)."""
+    n = len(ref.com_pos_w)
+    if support == "feet":
+        return np.full((n, 2), 0.5)
+    if support != "stance":
+        raise ValueError(f"balance_prior.support: expected 'feet' or 'stance', got {support!r}")
+    w = np.asarray(ref.contact, dtype=np.float64).reshape(n, 2).copy()
+    w[w.sum(1) == 0] = 1.0  # both feet in the air (a hop, a buffer): balance over both
+    return w / w.sum(1, keepdims=True)
 
 
 def _tilt_vec(q: np.ndarray) -> np.ndarray:

@@ -42,3 +42,38 @@ def test_gated_off_when_reference_is_low():
     robot = type(robot)(**{**robot.__dict__, "com_pos_w": robot.com_pos_w + [0.05, 0.05, 0]})
     cfg = BalancePriorCfg(min_root_height=2.0)  # every reference frame counts as "not upright"
     np.testing.assert_allclose(balance_correction(robot, ref, idx, cfg), 0)
+
+
+def test_stance_support_ignores_the_swing_foot_and_spares_its_ankle():
+    import dataclasses
+
+    ref, idx = _setup()
+    robot = robot_from(ref)
+    contact = np.zeros((4, 2), bool)
+    contact[:, 0] = True  # the reference stands on its left foot
+    one_leg = dataclasses.replace(ref, contact=contact)
+    body = robot.body_pos_w.copy()
+    body[:, idx.feet[1], 1] += 0.2  # the robot's swing foot 0.2 m off the reference's
+    swing_off = dataclasses.replace(robot, body_pos_w=body)
+    feet, stance = BalancePriorCfg(support="feet"), BalancePriorCfg(support="stance")
+    # Mean of both feet: the swing foot reads as a 0.1 m COM error, clipped, on both ankles.
+    d = balance_correction(swing_off, one_leg, idx, feet)
+    np.testing.assert_allclose(d[:, idx.ankle_roll], feet.max_correction, atol=1e-6)
+    np.testing.assert_allclose(balance_correction(swing_off, one_leg, idx, stance), 0, atol=1e-5)
+    # A real COM error is corrected on the stance ankle alone.
+    ahead = dataclasses.replace(swing_off, com_pos_w=swing_off.com_pos_w + [0.01, 0, 0])
+    d = balance_correction(ahead, one_leg, idx, stance)
+    np.testing.assert_allclose(d[:, idx.ankle_pitch], [[0.2, 0.0]] * 4, atol=1e-5)
+    # Both feet down (or both up): the same as "feet".
+    both = dataclasses.replace(robot, com_pos_w=robot.com_pos_w + [0.01, 0, 0])
+    np.testing.assert_allclose(
+        balance_correction(both, ref, idx, stance), balance_correction(both, ref, idx, feet)
+    )
+
+
+def test_unknown_support_is_named():
+    import pytest
+
+    ref, idx = _setup()
+    with pytest.raises(ValueError, match="balance_prior.support"):
+        balance_correction(robot_from(ref), ref, idx, BalancePriorCfg(support="hips"))
