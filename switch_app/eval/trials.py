@@ -382,6 +382,8 @@ def _swings(rec: Recorder, fail: int | None, raised: float) -> dict[str, tuple[i
     Counted: imitation frames up to the failure, under a raised reference, not damped (an
     e-stop holds the reference, often mid-swing, while the robot goes limp).
     """
+    if not rec.rows["t"]:
+        return {}
     mask = rec.array("imitating").astype(bool) & ~rec.array("damping").astype(bool)
     mask &= rec.array("ref_root_pos_w")[:, 2] > raised
     if fail is not None:

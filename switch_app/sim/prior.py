@@ -41,12 +41,12 @@ class BalancePriorCfg:
     """The prior is active only while the reference root is above this height, m."""
     support: str = "feet"
     """What the COM is balanced over. ``feet``: the mean of both feet, corrections on both
-    ankles (every policy through session 36). ``stance``: the feet the reference stands on
-    (its contact flags; both when it has none), corrections on their ankles only. On one
-    leg ``feet`` counts the swing foot: a kicking foot 0.2 m behind or beside the
-    reference's reads as a 0.1 m COM error, 2 rad of ankle target at ``com_gain`` (clipped
-    to ``max_correction``), put on the stance ankle and on the lifted one, which carries
-    nothing."""
+    ankles (v77 and every policy before session 36's v95). ``stance``: the feet the
+    reference stands on (its contact flags; both when it has none), corrections on their
+    ankles only. On one leg ``feet`` counts the swing foot: a kicking foot 0.2 m behind or
+    beside the reference's reads as a 0.1 m COM error, 2 rad of ankle target at
+    ``com_gain`` (clipped to ``max_correction``), put on the stance ankle and on the lifted
+    one, which carries nothing."""
 
 
 @dataclass(frozen=True)
