@@ -27,10 +27,11 @@ import numpy as np
 from switch_app.eval.runtime import env_cfg_from_checkpoint
 from switch_app.motion.manifest import load_library
 from switch_app.policy.policy import Policy
-from switch_app.reference.frame import FrameTable, keypoint_names, yaw_of
+from switch_app.reference.frame import FrameTable, keypoint_names
 from switch_app.reference.players import TrajectoryPlayer
 from switch_app.robot import g1
 from switch_app.sim.env import TerminationCfg, TrackingEnv
+from switch_app.sim.state import vec_to_local
 
 FIELDS = (
     "roll_deg",
@@ -52,12 +53,6 @@ def roll_pitch(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
     return roll, pitch
-
-
-def fwd_left(d: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return (N, 2) world-frame offsets ``d`` as (forward, left) in a heading ``yaw``."""
-    c, sn = np.cos(yaw), np.sin(yaw)
-    return c * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + c * d[:, 1]
 
 
 def trace(policy: Policy, lib_name: str, skill: str, starts: int, first_s: float) -> dict:
@@ -97,19 +92,19 @@ def trace(policy: Policy, lib_name: str, skill: str, starts: int, first_s: float
         steps += alive
         r, p = roll_pitch(st.root_quat_w)
         rr, rp = roll_pitch(ref.root_quat_w)
-        yaw = yaw_of(ref.root_quat_w)
-        com_fwd, com_left = fwd_left(st.com_pos_w[:, :2] - ref.com_pos_w[:, :2], yaw)
-        foot_d = st.body_pos_w[:, feet, :2] - ref.body_pos_w[:, feet, :2]
+        # Robot minus reference, in the reference's heading frame (x forward, y left).
+        com_d = vec_to_local((st.com_pos_w - ref.com_pos_w)[:, None], ref.root_quat_w)[:, 0]
+        foot_d = vec_to_local(st.body_pos_w[:, feet] - ref.body_pos_w[:, feet], ref.root_quat_w)
         vals = {
             "clip_s": (begin + steps) * cfg.dt,
             "roll_deg": np.degrees(np.angle(np.exp(1j * (r - rr)))),
             "pitch_deg": np.degrees(p - rp),
-            "com_fwd_m": com_fwd,
-            "com_left_m": com_left,
-            "lfoot_left_m": fwd_left(foot_d[:, 0], yaw)[1],
-            "rfoot_left_m": fwd_left(foot_d[:, 1], yaw)[1],
-            "lfoot_z_m": st.body_pos_w[:, feet[0], 2] - ref.body_pos_w[:, feet[0], 2],
-            "rfoot_z_m": st.body_pos_w[:, feet[1], 2] - ref.body_pos_w[:, feet[1], 2],
+            "com_fwd_m": com_d[:, 0],
+            "com_left_m": com_d[:, 1],
+            "lfoot_left_m": foot_d[:, 0, 1],
+            "rfoot_left_m": foot_d[:, 1, 1],
+            "lfoot_z_m": foot_d[:, 0, 2],
+            "rfoot_z_m": foot_d[:, 1, 2],
             "root_z_m": st.root_pos_w[:, 2] - ref.root_pos_w[:, 2],
         }
         for k, v in vals.items():

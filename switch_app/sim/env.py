@@ -479,9 +479,9 @@ class TrackingEnv:
         }
         self._since_buffer = np.where(ref.kappa > 0, 0, self._since_buffer + 1)
         settled = (self._since_buffer >= term.tilt_grace_steps) & ~settling
+        raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height  # standing or squatting
         if term.sink_threshold is not None:
             still = np.abs(ref.com_lin_vel_w[:, 2]) < term.sink_max_ref_speed
-            raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
             reasons["root_sink"] = settled & still & raised & (below > term.sink_threshold)
         if term.anchor_tilt_threshold is not None:
             tilted = self.anchor_tilt(robot, ref) > term.anchor_tilt_threshold
@@ -489,12 +489,10 @@ class TrackingEnv:
         if term.foot_height_threshold is not None:
             feet = self._groups["feet"]
             dz = np.abs(robot.body_pos_w[:, feet, 2] - ref.body_pos_w[:, feet, 2]).max(axis=1)
-            raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
             reasons["foot_height"] = settled & raised & (dz > term.foot_height_threshold)
         if term.swing_contact_steps is not None:
             down = ~ref.contact.astype(bool) & robot.foot_contact.astype(bool)
             self._swing_down = np.where(down, self._swing_down + 1, 0)
-            raised = ref.root_pos_w[:, 2] > term.sink_min_ref_height
             late = self._swing_down.max(axis=1) > term.swing_contact_steps
             reasons["swing_contact"] = settled & raised & late
         if bad_state.any():
