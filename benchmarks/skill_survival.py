@@ -9,7 +9,8 @@ runs under the reference's where that stands or squats (median and 90th percenti
 alive frames whose reference root is above 0.3 m), and where in the clip (quartiles) and why
 the failed starts fell, and how the feet follow the reference's swings: of the steps where a
 reference foot is in the air, the share on which the robot's foot is off the floor too
-("swing air") and how much lower it is on average ("swing dz"). A policy can complete a
+("swing air"; a swing under way at a start is left out) and how much lower it is on
+average ("swing dz"). A policy can complete a
 skill without doing it: the default policy of session 31 (v77) keeps its kicking foot on
 the floor and shuffles through walk, which neither completion nor the keypoint error shows.
 Use it to find the skill that needs a simpler motion or more training before reading
@@ -127,12 +128,17 @@ def survival(
         fell = np.zeros(starts, bool)
         reasons: dict[str, int] = {}
         swing = [0, 0, 0.0]  # reference-swing foot steps, of them robot foot in the air, sum dz
+        # A swing under way at the start is left out, as in switch eval (metrics.begun_swings):
+        # the start puts the robot's foot in the air with the reference's. A foot's swings
+        # count once its reference foot has been down since the start.
+        begun = np.zeros((starts, len(feet)), bool)
         while alive.any():
             act = policy.act(obs) if policy is not None else np.zeros((starts, 29))
             ref = env.source.current()  # this step's targets
             ref_z = ref.root_pos_w[:, 2].copy()
             ref_feet_z = ref.body_pos_w[:, feet, 2].copy()
-            ref_air = ~ref.contact.astype(bool) & alive[:, None]
+            begun |= ref.contact.astype(bool)
+            ref_air = ~ref.contact.astype(bool) & alive[:, None] & begun
             obs, _, done, ex = env.step(act)
             st = env.robot_state()
             swing[0] += int(ref_air.sum())
