@@ -47,6 +47,11 @@ class BalancePriorCfg:
     beside the reference's reads as a 0.1 m COM error, 2 rad of ankle target at
     ``com_gain`` (clipped to ``max_correction``), put on the stance ankle and on the lifted
     one, which carries nothing."""
+    one_leg_scale: float = 1.0
+    """Scale on ``com_gain`` and ``com_vel_gain`` where the reference stands on one foot
+    (``support`` stance only). The gains were set for two feet: in v91's kick rollouts (session
+    36) the stance ankle's roll correction sat at the clip on 80 % of one-leg steps, since
+    ``com_gain`` 20 reaches ``max_correction`` at 1.25 cm of COM error."""
 
 
 @dataclass(frozen=True)
@@ -82,8 +87,9 @@ def balance_correction(
     tf = vec_to_local(_tilt_vec(ref.body_quat_w[:, idx.torso])[:, None], ref.root_quat_w)[:, 0]
     gate = (ref.root_pos_w[:, 2] > cfg.min_root_height).astype(np.float64)[:, None]
     out = np.zeros((n, 29))
-    ax = cfg.com_gain * e[:, 0] + cfg.com_vel_gain * ev[:, 0]
-    ay = cfg.com_gain * e[:, 1] + cfg.com_vel_gain * ev[:, 1]
+    scale = np.where(w.max(1) == 1.0, cfg.one_leg_scale, 1.0)  # one foot carries it all
+    ax = scale * (cfg.com_gain * e[:, 0] + cfg.com_vel_gain * ev[:, 0])
+    ay = scale * (cfg.com_gain * e[:, 1] + cfg.com_vel_gain * ev[:, 1])
     on = (w > 0).astype(np.float64)  # the ankles of the feet that carry the body
     out[:, idx.ankle_pitch] += ax[:, None] * on
     out[:, idx.ankle_roll] -= ay[:, None] * on

@@ -71,6 +71,23 @@ def test_stance_support_ignores_the_swing_foot_and_spares_its_ankle():
     )
 
 
+def test_one_leg_scale_acts_on_one_leg_frames_only():
+    import dataclasses
+
+    ref, idx = _setup()
+    robot = robot_from(ref)
+    ahead = dataclasses.replace(robot, com_pos_w=robot.com_pos_w + [0.01, 0, 0])
+    contact = np.ones((4, 2), bool)
+    contact[:2, 1] = False  # frames 0-1 on the left foot, 2-3 on both
+    mixed = dataclasses.replace(ref, contact=contact)
+    cfg = BalancePriorCfg(support="stance", one_leg_scale=0.5)
+    d = balance_correction(ahead, mixed, idx, cfg)
+    np.testing.assert_allclose(d[:, idx.ankle_pitch], [[0.1, 0], [0.1, 0], [0.2, 0.2], [0.2, 0.2]])
+    # "feet" support never sees one leg: the scale does nothing.
+    feet = dataclasses.replace(cfg, support="feet")
+    np.testing.assert_allclose(balance_correction(ahead, mixed, idx, feet)[:, idx.ankle_pitch], 0.2)
+
+
 def test_unknown_support_is_named():
     import pytest
 
