@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import make_synthetic_env
@@ -46,19 +48,21 @@ def test_time_out_at_end_of_reference():
     env.close()
 
 
+def _turn_on(env, reason: str, **termination):
+    """Reset, check ``reason`` is off by default, then turn it on; return (robot, reference)."""
+    env.reset_all()
+    robot, ref = env.robot_state(), env.source.current()
+    assert reason not in env._failures(robot, ref)[1]
+    term = dataclasses.replace(env.cfg.termination, tilt_grace_steps=0, **termination)
+    env.cfg = dataclasses.replace(env.cfg, termination=term)
+    return robot, ref
+
+
 def test_foot_height_ends_a_foot_left_on_the_floor_under_a_raised_reference():
     """foot_height_threshold: off by default; a raised reference's lifted foot left down ends."""
-    import dataclasses
-
     env = make_synthetic_env(3)
     try:
-        env.reset_all()
-        robot, ref = env.robot_state(), env.source.current()
-        assert "foot_height" not in env._failures(robot, ref)[1]  # off by default
-        term = dataclasses.replace(
-            env.cfg.termination, foot_height_threshold=0.25, tilt_grace_steps=0
-        )
-        env.cfg = dataclasses.replace(env.cfg, termination=term)
+        robot, ref = _turn_on(env, "foot_height", foot_height_threshold=0.25)
         assert not env._failures(robot, ref)[1]["foot_height"].any()  # on the reference
         right = env._groups["feet"][1]
         body = ref.body_pos_w.copy()
@@ -74,15 +78,9 @@ def test_foot_height_ends_a_foot_left_on_the_floor_under_a_raised_reference():
 
 def test_swing_contact_ends_a_foot_kept_down_through_the_references_swing():
     """swing_contact_steps: off by default; counted per foot on consecutive steps."""
-    import dataclasses
-
     env = make_synthetic_env(3)
     try:
-        env.reset_all()
-        robot, ref = env.robot_state(), env.source.current()
-        assert "swing_contact" not in env._failures(robot, ref)[1]  # off by default
-        term = dataclasses.replace(env.cfg.termination, swing_contact_steps=3, tilt_grace_steps=0)
-        env.cfg = dataclasses.replace(env.cfg, termination=term)
+        robot, ref = _turn_on(env, "swing_contact", swing_contact_steps=3)
         planted = dataclasses.replace(robot, foot_contact=np.ones((3, 2), bool))
         contact = np.ones((3, 2), bool)
         contact[:, 1] = False  # the reference swings its right foot in every env
