@@ -8,8 +8,10 @@ is from the reference: the root's roll and pitch (ZYX Euler angles, robot minus 
 deg), the centre of mass and each foot's sideways offset in the reference's heading frame
 (forward, left; m), each foot's height and the root's (m). It prints the means over the
 starts that fell and over those that played the clip to its end, every ``--every`` seconds
-of clip time, and with ``--plot`` draws every start's trace. Session 35 found with it that
-the default policy (v77) completes the kick with its kicking foot on the floor.
+of clip time, and with ``--plot`` draws every start's trace. It also lists each start's
+clip time and whether it fell: on session 37's kick, v95 fell from almost every start before
+2.1 s (the lift-off is at 1.9 s) and completed those after it. Session 35 found with it that the default policy (v77)
+completes the kick with its kicking foot on the floor.
 
     python benchmarks/balance_trace.py --policy policies/default/checkpoint.pt --skill kick
     python benchmarks/balance_trace.py --policy P --skill kick --plot /tmp/kick.png --json
@@ -186,11 +188,19 @@ def main() -> None:
             "motions": motions,
             "starts": a.starts,
             "fell": int(tr["fell"].sum()),
+            # Each start's clip time and whether it fell: where in the skill a start has to
+            # begin for the policy to complete it.
+            "by_start": [
+                [round(float(b), 3), bool(f)]
+                for b, f in zip(tr["begin_s"], tr["fell"], strict=True)
+            ],
             "rows": rows,
         }
         print(json.dumps(res, indent=2))
         return
     print(f"{a.skill} on {motions}: {int(tr['fell'].sum())} of {a.starts} starts fell")
+    marks = (f"{b:.2f}{'x' if f else '.'}" for b, f in zip(tr["begin_s"], tr["fell"], strict=True))
+    print("starts (clip s; x fell, . completed): " + " ".join(marks))
     print(f"{'clip s':>6} {'group':>5} {'n':>3} " + " ".join(f"{k:>10}" for k in FIELDS))
     for row in rows:
         for g in ("fell", "kept"):
