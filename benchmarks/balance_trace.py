@@ -9,9 +9,9 @@ deg), the centre of mass and each foot's sideways offset in the reference's head
 (forward, left; m), each foot's height and the root's (m). It prints the means over the
 starts that fell and over those that played the clip to its end, every ``--every`` seconds
 of clip time, and with ``--plot`` draws every start's trace. It also lists each start's
-clip time and whether it fell: on session 37's kick, v95 fell from almost every start before
-2.1 s (the lift-off is at 1.9 s) and completed those after it. Session 35 found with it that the default policy (v77)
-completes the kick with its kicking foot on the floor.
+clip time and whether it fell: on session 37's kick, v95 completed 1 of 21 starts before
+2.1 s (the lift-off is at 1.9 s) and 3 of the 4 from there. Session 35 found with it that
+the default policy (v77) completes the kick with its kicking foot on the floor.
 
     python benchmarks/balance_trace.py --policy policies/default/checkpoint.pt --skill kick
     python benchmarks/balance_trace.py --policy P --skill kick --plot /tmp/kick.png --json
