@@ -84,8 +84,9 @@ class SamplingCfg:
     focus: tuple[str, ...] = ()
     """Frame ranges ``skill@lo-hi`` (local frames, e.g. ``dance@180-195``) that get
     ``focus_ratio`` of all resets: RSI before the transitions out of the range and starts in
-    and just before it. Meant for the segments an evaluation's failed trials start from
-    (``switch eval`` writes them to failures.json)."""
+    and just before it. Meant for the segments an evaluation's failed trials start from or
+    were last entered at (the ``trials`` of ``switch eval``'s report.json: each one's plan and
+    its scheduler ``paths``); session 37 added ``kick@0-60``, the weight shift before the lift."""
     focus_ratio: float = 0.0
     """Share of all resets drawn from ``focus`` (0: off). A focus draw picks a range
     uniformly; with the curriculum's ``aug_prob`` (when edges leave the range) it plays one
