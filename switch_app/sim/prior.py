@@ -52,7 +52,7 @@ class BalancePriorCfg:
     (``support`` stance only). The gains were set for two feet: in v91's kick rollouts (session
     36) the stance ankle's roll correction sat at the clip on 80 % of one-leg steps, since
     ``com_gain`` 20 reaches ``max_correction`` at 1.25 cm of COM error. Measured at 0.4
-    (session 37's v99, fine-tuned from v95): the kicking foot sank (swing air 86 -> 40 %)."""
+    (session 37's v99, fine-tuned from v95): the kicking foot sank (swing air 78 -> 40 %)."""
 
 
 @dataclass(frozen=True)
