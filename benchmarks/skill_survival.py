@@ -137,8 +137,9 @@ def survival(
             ref = env.source.current()  # this step's targets
             ref_z = ref.root_pos_w[:, 2].copy()
             ref_feet_z = ref.body_pos_w[:, feet, 2].copy()
-            begun |= ref.contact.astype(bool)
-            ref_air = ~ref.contact.astype(bool) & alive[:, None] & begun
+            ref_down = ref.contact.astype(bool)
+            begun |= ref_down
+            ref_air = ~ref_down & alive[:, None] & begun
             obs, _, done, ex = env.step(act)
             st = env.robot_state()
             swing[0] += int(ref_air.sum())

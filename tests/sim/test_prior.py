@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from conftest import make_synthetic_clip
 from test_rewards import robot_from
@@ -45,8 +47,6 @@ def test_gated_off_when_reference_is_low():
 
 
 def test_stance_support_ignores_the_swing_foot_and_spares_its_ankle():
-    import dataclasses
-
     ref, idx = _setup()
     robot = robot_from(ref)
     contact = np.zeros((4, 2), bool)
@@ -72,8 +72,6 @@ def test_stance_support_ignores_the_swing_foot_and_spares_its_ankle():
 
 
 def test_one_leg_scale_acts_on_one_leg_frames_only():
-    import dataclasses
-
     ref, idx = _setup()
     robot = robot_from(ref)
     ahead = dataclasses.replace(robot, com_pos_w=robot.com_pos_w + [0.01, 0, 0])
