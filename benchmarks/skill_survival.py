@@ -23,6 +23,9 @@ Table I numbers.
     # get_up from real falls (``switch fallen``; use a file the policy did not train on)
     python benchmarks/skill_survival.py --policy ... --skills get_up --first-s 1 \
         --fallen-states /tmp/heldout.npz
+    # ... entered past its lying hold, as the scheduler enters it after a push (frames 100-130)
+    python benchmarks/skill_survival.py --policy ... --skills get_up --from-s 2 --first-s 2.6 \
+        --fallen-states robots/g1/fallen_states.npz --fallen-max-tilt-gap 1.0 --align-long-axis
     # how much of a score change is noise: the same policy with Gaussian noise on its weights
     python benchmarks/skill_survival.py --policy ... --weight-noise 4e-4 --noise-seed 1 ...
 """
@@ -62,6 +65,7 @@ def survival(
     fallen_states: Path | None = None,
     fallen_max_tilt_gap: float | None = None,
     align_long_axis: bool = False,
+    from_s: float = 0.0,
 ) -> dict:
     """Return {skill: {completed, survived_s, to_play_s, mpbpe, mpjpe, root_low_m, fail_clip_s,
     fail_reasons, by_landing}}; ``root_low_m`` is (median, p90) of reference minus robot root
@@ -70,9 +74,12 @@ def survival(
     K starts per skill; ``fail_clip_s`` is where in the clip each failed start fell;
     ``by_landing`` counts completed and all starts lying on the back, side or front.
 
-    ``first_s`` limits the starts to a clip's first seconds; ``lying_std`` > 0 scatters the
-    joints of starts that lie on the ground (``LyingStartCfg``, as in training) with a
-    fixed seed, so the same starts are drawn for every policy. ``anchor_tilt`` is the
+    ``first_s`` limits the starts to a clip's first seconds and ``from_s`` keeps them after
+    its first ``from_s`` seconds (the scheduler enters get_up from a fall at frames 100-130,
+    past its lying hold, where ``first_s`` alone spreads most starts over the hold).
+    ``lying_std`` > 0 scatters the joints of starts that lie on the ground
+    (``LyingStartCfg``, as in training) with a fixed seed, so the same starts are drawn for
+    every policy. ``anchor_tilt`` is the
     torso-tilt failure of training (``TerminationCfg.anchor_tilt_threshold``): without it a
     robot that sits while its reference lies (or the reverse) counts as tracking.
     ``fallen_states`` starts every lying start from one of the file's states instead, with
@@ -91,7 +98,12 @@ def survival(
         last = max(n - 50, 0)  # leave >= 1 s to play
         if first_s is not None:
             last = min(last, int(round(first_s * clip.fps)))
-        begin = np.linspace(0, last, starts).astype(int)
+        lo = int(round(from_s * clip.fps))
+        if lo > last:
+            raise ValueError(
+                f"--from-s {from_s}: {clip.name} has its last start at {last / clip.fps:.2f} s"
+            )
+        begin = np.linspace(lo, last, starts).astype(int)
         player = TrajectoryPlayer.from_starts(table, s, begin)  # env i starts on begin[i]
         # Play to the clip's end: the env's 10 s episode cap would count an early start of a
         # longer clip (walk, dance, lie_down, get_up) as completed when it times out.
@@ -197,6 +209,9 @@ def main() -> None:
     ap.add_argument("--skills", default="", help="comma-separated skills (default: all)")
     ap.add_argument("--first-s", type=float, help="start only within each clip's first seconds")
     ap.add_argument(
+        "--from-s", type=float, default=0.0, help="start only after each clip's first seconds"
+    )
+    ap.add_argument(
         "--lying-std", type=float, default=0.0, help="scatter lying starts' joints (rad std)"
     )
     ap.add_argument(
@@ -254,6 +269,7 @@ def main() -> None:
         a.fallen_states,
         a.fallen_max_tilt_gap,
         a.align_long_axis,
+        a.from_s,
     )
     if a.json:
         print(json.dumps(res, indent=2))
