@@ -35,6 +35,7 @@ from switch_app.eval.levels import (
     trial_id,
 )
 from switch_app.eval.report import (
+    estop_entry_lines,
     markdown_table,
     plot_errors_over_time,
     plot_levels,
@@ -286,6 +287,8 @@ def run_eval(cfg: EvalConfig) -> dict:
         print(json.dumps({**report, "trials": trials}, indent=1))
     else:
         print(recovery_table(rows) if cfg.scenario == "push-recovery" else markdown_table(rows))
+        if lines := estop_entry_lines(rows):
+            print(lines)
         print(failed_line(results))
     return report
 

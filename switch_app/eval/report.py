@@ -99,6 +99,8 @@ class LevelSummary:
     swing_frames_by_skill: dict[str, int] = field(default_factory=dict)
     """Swing frames each of those is over: level trials end soon after their last target
     is reached, so a seed's 50 trials hold a few hundred per skill, an easy level fewer."""
+    estops_by_entry: dict[str, dict] = field(default_factory=dict)
+    """Where the e-stops came from (:func:`estops_by_entry`)."""
 
 
 def _mean(xs: Sequence[float]) -> float:
@@ -128,6 +130,7 @@ def summarise_level(policy: str, level: str, results: Sequence[TrialResult]) -> 
         recoveries=sum(r.recoveries for r in results),
         frames=sum(r.sums["nr"][1] for r in results),
         **_swing_air(results),
+        estops_by_entry=estops_by_entry(results),
     )
 
 
@@ -264,6 +267,8 @@ class RecoverySummary:
     estops: int
     by_landing: dict[str, tuple[int, int]] = field(default_factory=dict)
     """Landing (back / front / side) -> (trials that resumed, trials that landed so)."""
+    estops_by_entry: dict[str, dict] = field(default_factory=dict)
+    """Where the e-stops came from (:func:`estops_by_entry`)."""
 
 
 def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
@@ -288,9 +293,57 @@ def summarise_recovery(results: Sequence[TrialResult]) -> list[RecoverySummary]:
                 time_to_resume=_mean(times),
                 estops=sum(r.estops for r in rs),
                 by_landing=_by_landing(rs),
+                estops_by_entry=estops_by_entry(rs),
             )
         )
     return out
+
+
+ENTRY_BIN_FRAMES = 50
+"""Width of the entry-frame bins of :func:`estops_by_entry` (1 s of a 50 fps clip)."""
+
+
+def estops_by_entry(results: Sequence[TrialResult]) -> dict[str, dict]:
+    """Count the e-stops by the skill and frame the scheduler last entered before each.
+
+    Returns ``{skill: {"estops": n, "frames": {"100-149": k, ...}}}``, most e-stops first,
+    the frames in bins of :data:`ENTRY_BIN_FRAMES`; e-stops before any path count under
+    ``"-"``. A skill whose entries keep being lost at the same frames names the range to
+    train (``train.sampling.focus``).
+    """
+    counts: dict[str, dict[int, int]] = {}
+    for r in results:
+        for _, skill, frame in r.estop_entries:
+            bins = counts.setdefault(skill or "-", {})
+            b = -1 if frame is None else frame // ENTRY_BIN_FRAMES * ENTRY_BIN_FRAMES
+            bins[b] = bins.get(b, 0) + 1
+    out = {}
+    for skill, bins in sorted(counts.items(), key=lambda kv: (-sum(kv[1].values()), kv[0])):
+        frames = {
+            "-" if b < 0 else f"{b}-{b + ENTRY_BIN_FRAMES - 1}": k
+            for b, k in sorted(bins.items(), key=lambda kv: (-kv[1], kv[0]))
+        }
+        out[skill] = {"estops": sum(bins.values()), "frames": frames}
+    return out
+
+
+def estop_entry_lines(rows: Sequence) -> str:
+    """One line per table row: its e-stops by last entry, the two busiest frame bins each.
+
+    E.g. ``v98 (scheduler): e-stops after entries in get_up 70 (100-149: 45, 500-549: 13),
+    kick 41 (100-149: 29, 50-99: 9)``; empty when no row has an e-stop.
+    """
+    lines = []
+    for r in rows:
+        if not r.estops_by_entry:
+            continue
+        label = f"{r.policy} ({r.level if isinstance(r, LevelSummary) else r.mode})"
+        parts = []
+        for skill, e in r.estops_by_entry.items():
+            top = ", ".join(f"{f}: {k}" for f, k in list(e["frames"].items())[:2])
+            parts.append(f"{skill} {e['estops']} ({top})")
+        lines.append(f"{label}: e-stops after entries in " + ", ".join(parts))
+    return "\n".join(lines)
 
 
 def _by_landing(rs: Sequence[TrialResult]) -> dict[str, tuple[int, int]]:

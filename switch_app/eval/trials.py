@@ -117,6 +117,11 @@ class TrialResult:
     paths: list[tuple[float, str, str]] = field(default_factory=list)
     """(t, trigger, path) of every path the scheduler installed, and (t, ``estop``, reason)
     of its e-stops: what to read when tracing a failed trial (``path_summary``)."""
+    estop_entries: list[tuple[float, str | None, int | None]] = field(default_factory=list)
+    """(t, skill, frame) per e-stop: the entry of the last path installed before it, where
+    the scheduler put the reference the robot then lost (None, None: no path yet). Session
+    38 read from these that most push e-stops follow get_up entries at frames 100-149, past
+    its lying hold (``report.estops_by_entry``)."""
     swings: dict[str, tuple[int, int]] = field(default_factory=dict)
     """Reference skill -> (frames the robot's foot was off the floor, frames) over the
     reference's foot swings (``metrics.swing_air``): imitation frames up to the failure,
@@ -147,6 +152,9 @@ class Recorder:
         self.rows: dict[str, list] = {k: [] for k in (*self.FIELDS, *extra)}
         self.paths: list[tuple[float, str, str]] = []
         """Scheduler plans and e-stops, see ``TrialResult.paths``."""
+        self.estop_entries: list[tuple[float, str | None, int | None]] = []
+        """See ``TrialResult.estop_entries``."""
+        self._entry: tuple[str | None, int | None] = (None, None)
 
     def add(self, runtime, snap: dict) -> None:
         """Append the state after ``runtime.tick()`` returned ``snap``."""
@@ -177,8 +185,10 @@ class Recorder:
         for ev in snap["events"]:
             if ev["type"] == "path_installed":
                 self.paths.append((float(snap["t"]), ev["trigger"], path_summary(ev)))
+                self._entry = (str(ev["entry"]["skill"]), int(ev["entry"]["frame"]))
             elif ev["type"] == "estop":
                 self.paths.append((float(snap["t"]), "estop", str(ev.get("reason", ""))))
+                self.estop_entries.append((float(snap["t"]), *self._entry))
 
     def trace(self) -> metrics.TrackingTrace:
         """Return the recorded trajectories as a TrackingTrace."""
@@ -371,6 +381,7 @@ def _result(runtime, rec, plan, cfg, who, marks, outcome) -> TrialResult:
         marks=sorted(marks),
         series=series,
         paths=rec.paths,
+        estop_entries=rec.estop_entries,
         swings=swings,
         **ev,
     )

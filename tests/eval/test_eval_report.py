@@ -9,6 +9,8 @@ import pytest
 
 from switch_app.eval.levels import PushEvent, TrialPlan
 from switch_app.eval.report import (
+    estop_entry_lines,
+    estops_by_entry,
     markdown_table,
     plot_errors_over_time,
     plot_levels,
@@ -35,6 +37,7 @@ def _result(
     resume=None,
     landed=None,
     swings=None,
+    estop_entries=(),
 ):
     plan = TrialPlan(level, index, "stand", 3, ("walk",) * {"easy": 1, "hard": 3}.get(level, 0))
     n = len(plan.targets)
@@ -48,7 +51,7 @@ def _result(
         time_to_reach=(1.5 if success else None,) * n,
         sums={k: (err * frames, frames) for k in KEYS},
         falls=0 if success else 1,
-        estops=0,
+        estops=len(estop_entries),
         recoveries=0,
         recovery_times=(),
         resume_time=resume,
@@ -58,6 +61,7 @@ def _result(
         marks=[(0.5, "command", "walk"), (2.0, "reached", "walk")],
         series={"t": [0.02, 0.04], "mpbpe": [0.1, 0.2], "g_mpbpe": [0.1, 0.3]},
         swings=swings or {},
+        estop_entries=list(estop_entries),
     )
 
 
@@ -177,3 +181,26 @@ def test_eval_landing_reads_which_way_the_pelvis_faces(pitch, expected):
     assert landing(quat) == expected
     roll = np.array([np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0])  # on its left side
     assert landing(roll) == "side"
+
+
+def test_estops_are_counted_by_the_entry_before_them():
+    entries = [(1.0, "get_up", 102), (5.0, "get_up", 126), (9.0, "kick", 110)]
+    results = [
+        _result("a", "push", 0, False, 0.2, mode="scheduler", estop_entries=entries),
+        _result("a", "push", 1, False, 0.2, estop_entries=[(0.1, None, None)]),
+        _result("a", "push", 2, True, 0.2, resume=9.0, estop_entries=[(2.0, "get_up", 560)]),
+    ]
+    got = estops_by_entry(results)
+    assert list(got) == ["get_up", "-", "kick"]  # most e-stops first, ties by name
+    assert got["get_up"] == {"estops": 3, "frames": {"100-149": 2, "550-599": 1}}
+    assert got["-"] == {"estops": 1, "frames": {"-": 1}}
+    (row,) = summarise_recovery(results)
+    assert row.estops == 5 and row.estops_by_entry == got
+    line = estop_entry_lines([row])
+    assert line == (
+        "a (scheduler): e-stops after entries in get_up 3 (100-149: 2, 550-599: 1), "
+        "- 1 (-: 1), kick 1 (100-149: 1)"
+    )
+    levels = summarise(_results())
+    assert all(r.estops_by_entry == {} for r in levels) and estop_entry_lines(levels) == ""
+    assert json.loads(json.dumps(report_dict([row], results, {})))["rows"][0]["estops_by_entry"]

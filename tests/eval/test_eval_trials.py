@@ -293,3 +293,11 @@ def test_eval_trial_counts_the_reference_swings_it_plays(runtime):
     assert rec.array("damping").any() and n == (ref_air & tracked[:, None]).sum() > 0
     assert air == (ref_air & rec.array("robot_foot_air") & tracked[:, None]).sum()
     assert _swings(rec, 5, raised=0.3) == {}  # failed before the swing began
+    # Each e-stop is filed under the entry of the path installed last before it.
+    last, expected = None, []
+    for t, kind, text in rec.paths:
+        if kind == "estop":
+            expected.append((t, *((last[1], int(last[2])) if last else (None, None))))
+        else:
+            last = text.split()[:3]  # check, skill, frame
+    assert expected and rec.estop_entries == expected
