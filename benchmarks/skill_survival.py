@@ -79,9 +79,9 @@ def survival(
     past its lying hold, where ``first_s`` alone spreads most starts over the hold).
     ``lying_std`` > 0 scatters the joints of starts that lie on the ground
     (``LyingStartCfg``, as in training) with a fixed seed, so the same starts are drawn for
-    every policy. ``anchor_tilt`` is the
-    torso-tilt failure of training (``TerminationCfg.anchor_tilt_threshold``): without it a
-    robot that sits while its reference lies (or the reverse) counts as tracking.
+    every policy. ``anchor_tilt`` is the torso-tilt failure of training
+    (``TerminationCfg.anchor_tilt_threshold``): without it a robot that sits while its
+    reference lies (or the reverse) counts as tracking.
     ``fallen_states`` starts every lying start from one of the file's states instead, with
     ``fallen_max_tilt_gap`` only from those tilted like the start's reference (training's
     ``LyingStartCfg.fallen_max_tilt_gap``: face-down states on a face-down skill), and with
