@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -311,19 +312,18 @@ def estops_by_entry(results: Sequence[TrialResult]) -> dict[str, dict]:
     ``"-"``. A skill whose entries keep being lost at the same frames names the range to
     train (``train.sampling.focus``).
     """
-    counts: dict[str, dict[int, int]] = {}
+    counts: dict[str, Counter[int]] = {}  # skill -> first frame of the bin (-1: none) -> n
     for r in results:
         for _, skill, frame in r.estop_entries:
-            bins = counts.setdefault(skill or "-", {})
             b = -1 if frame is None else frame // ENTRY_BIN_FRAMES * ENTRY_BIN_FRAMES
-            bins[b] = bins.get(b, 0) + 1
+            counts.setdefault(skill or "-", Counter())[b] += 1
     out = {}
-    for skill, bins in sorted(counts.items(), key=lambda kv: (-sum(kv[1].values()), kv[0])):
+    for skill, bins in sorted(counts.items(), key=lambda kv: (-kv[1].total(), kv[0])):
         frames = {
             "-" if b < 0 else f"{b}-{b + ENTRY_BIN_FRAMES - 1}": k
             for b, k in sorted(bins.items(), key=lambda kv: (-kv[1], kv[0]))
         }
-        out[skill] = {"estops": sum(bins.values()), "frames": frames}
+        out[skill] = {"estops": bins.total(), "frames": frames}
     return out
 
 
