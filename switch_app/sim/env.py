@@ -146,6 +146,29 @@ class LyingStartCfg:
 
 
 @dataclass(frozen=True)
+class StanceStartCfg:
+    """Widen or narrow the stance of resets into upright double-support reference frames.
+
+    Every standing reference frame has the feet 0.24 m apart, so a policy trained from those
+    frames alone never meets another stance; but a robot that got up stands where its feet
+    came to rest, and v107's got up with them 0.11-0.12 m apart (push trials, seed 7). From
+    that stance its kick shifted the weight out past the stance foot and fell: kick from
+    frame 0 e-stopped with the gap at 0.175 m or less, and passed at 0.206 and 0.237
+    (session 39). A perturbed reset rolls each leg about its hip, the ankle rolling back so
+    the sole stays flat, and lowers the root to keep the lower sole on the floor. Off by
+    default (``prob`` 0).
+    """
+
+    prob: float = 0.0
+    """Share of resets into upright double-support frames that are perturbed; 0 = off."""
+    roll: tuple[float, float] = (-0.12, 0.04)
+    """Range each leg's hip roll moves by, rad, drawn per leg; negative rolls the leg in
+    (about -0.12 rad brings the feet 0.12 m apart, the stance v107 got up in)."""
+    min_up_z: float = 0.9
+    """A reference counts as upright when its root's up axis has world z above this."""
+
+
+@dataclass(frozen=True)
 class EnvCfg:
     """Tracking environment settings."""
 
@@ -172,6 +195,8 @@ class EnvCfg:
     """Std of joint-position noise at reset, rad."""
     lying_start: LyingStartCfg = field(default_factory=LyingStartCfg)
     """Perturbation of resets into lying reference frames (training only)."""
+    stance_start: StanceStartCfg = field(default_factory=StanceStartCfg)
+    """Perturbation of the stance width of resets into standing frames (training only)."""
     seed: int = 0
 
     @property
@@ -199,6 +224,12 @@ class TrackingEnv:
         self._init_limits()
         planes = np.flatnonzero(self.model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE)
         self._floor_geom = int(planes[0])
+        names = self.robot_cfg.joint_names
+        self._stance_joints = tuple(
+            7 + names.index(f"{side}_{j}_roll_joint")
+            for j in ("hip", "ankle")
+            for side in ("left", "right")
+        )  # qpos columns: left hip, right hip, left ankle, right ankle roll
         self._groups = self._keypoint_groups()
         self._anchor = self.robot_cfg.tracked_bodies.index(self.robot_cfg.anchor_body)
         c = self.robot_cfg
@@ -350,6 +381,33 @@ class TrackingEnv:
             qvel[r] = 0.0
         return fallen | scattered
 
+    def perturb_stance(self, qpos: np.ndarray, ref: ReferenceFrame, ids: np.ndarray) -> np.ndarray:
+        """Roll, in place, the legs of rows that stand on both feet (``StanceStartCfg``).
+
+        Returns the (M,) bool mask of perturbed rows (none while ``stance_start`` is off).
+        """
+        c = self.cfg.stance_start
+        hit = np.zeros(len(qpos), dtype=bool)
+        if c.prob <= 0:
+            return hit
+        upright = -gravity_b(qpos[:, 3:7])[:, 2] > c.min_up_z
+        hit = upright & ref.contact[ids].all(axis=1) & (self.rng.random(len(qpos)) < c.prob)
+        d, (hl, hr, al, ar) = self._datas[0], self._stance_joints
+        for r in np.flatnonzero(hit):
+            d.qpos[:] = qpos[r]
+            mujoco.mj_kinematics(self.model, d)
+            before = g1.lowest_foot_point(self.model, d, self.robot_cfg)
+            a = self.rng.uniform(*c.roll, size=2)
+            q = qpos[r].copy()
+            q[[hl, al]] += (a[0], -a[0])  # left leg out is +roll at the hip
+            q[[hr, ar]] += (-a[1], a[1])
+            q[7:] = np.clip(q[7:], self.joint_lo, self.joint_hi)
+            d.qpos[:] = q
+            mujoco.mj_kinematics(self.model, d)
+            q[2] -= g1.lowest_foot_point(self.model, d, self.robot_cfg) - before
+            qpos[r] = q
+        return hit
+
     def _penetration(self, qpos: np.ndarray) -> tuple[float, float]:
         """Return how deep a pose goes into the floor and into itself, m (0 if it does not)."""
         d = self._datas[0]
@@ -377,6 +435,7 @@ class TrackingEnv:
         ref = self.source.current()
         qpos, qvel = self.reference_qpos_qvel(ref, ids)
         lying = self.perturb_lying(qpos, qvel)
+        self.perturb_stance(qpos, ref, ids)
         self._settle_left[ids] = np.where(lying, self.cfg.lying_start.settle_steps, 0)
         self.set_state(ids, qpos, qvel)
         self.action[ids] = 0.0

@@ -24,14 +24,18 @@ def _lying_reference(env: TrackingEnv, rows: list[int]):
     return dataclasses.replace(ref, root_quat_w=quat, body_quat_w=body)
 
 
-def _get_up_env(num_envs: int, lying: LyingStartCfg, seed: int) -> TrackingEnv:
-    """Built-in get_up from its first (lying) frame in every env, no auto-reset (close it)."""
+def skill_env(skill: str, num_envs: int, seed: int, **cfg) -> TrackingEnv:
+    """A built-in skill from its first frame in every env, no auto-reset (close it)."""
     lib = builtin_library()
     table = FrameTable(lib)
-    s = [c.name for c in lib.clips].index("get_up")
+    s = [c.name for c in lib.clips].index(skill)
     player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, s, 0), num_envs)
-    cfg = EnvCfg(num_envs=num_envs, auto_reset=False, lying_start=lying, seed=seed)
-    return TrackingEnv(cfg, player)
+    return TrackingEnv(EnvCfg(num_envs=num_envs, auto_reset=False, seed=seed, **cfg), player)
+
+
+def _get_up_env(num_envs: int, lying: LyingStartCfg, seed: int) -> TrackingEnv:
+    """Built-in get_up from its first (lying) frame in every env (close it)."""
+    return skill_env("get_up", num_envs, seed, lying_start=lying)
 
 
 def test_only_lying_rows_are_perturbed_within_limits():
