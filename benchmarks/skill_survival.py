@@ -26,6 +26,9 @@ Table I numbers.
     # ... entered past its lying hold, as the scheduler enters it after a push (frames 100-130)
     python benchmarks/skill_survival.py --policy ... --skills get_up --from-s 2 --first-s 2.6 \
         --fallen-states robots/g1/fallen_states.npz --fallen-max-tilt-gap 1.0 --align-long-axis
+    # kick from a narrowed stance, as a robot that got up stands (feet 0.12-0.18 m apart)
+    python benchmarks/skill_survival.py --policy ... --skills kick --first-s 1 \
+        --stance-roll -0.12 -0.06
     # how much of a score change is noise: the same policy with Gaussian noise on its weights
     python benchmarks/skill_survival.py --policy ... --weight-noise 4e-4 --noise-seed 1 ...
 """
@@ -46,7 +49,7 @@ from switch_app.policy.policy import Policy
 from switch_app.reference.frame import FrameTable, keypoint_names
 from switch_app.reference.players import TrajectoryPlayer
 from switch_app.robot import g1
-from switch_app.sim.env import TerminationCfg, TrackingEnv
+from switch_app.sim.env import StanceStartCfg, TerminationCfg, TrackingEnv
 from switch_app.train.config import PRESETS
 
 TRAIN_LYING = PRESETS["switch"]().env.lying_start
@@ -66,6 +69,7 @@ def survival(
     fallen_max_tilt_gap: float | None = None,
     align_long_axis: bool = False,
     from_s: float = 0.0,
+    stance_roll: tuple[float, float] | None = None,
 ) -> dict:
     """Return {skill: {completed, survived_s, to_play_s, mpbpe, mpjpe, root_low_m, fail_clip_s,
     fail_reasons, by_landing}}; ``root_low_m`` is (median, p90) of reference minus robot root
@@ -86,6 +90,8 @@ def survival(
     ``fallen_max_tilt_gap`` only from those tilted like the start's reference (training's
     ``LyingStartCfg.fallen_max_tilt_gap``: face-down states on a face-down skill), and with
     ``align_long_axis`` turned along the reference's long axis (``LyingStartCfg``).
+    ``stance_roll`` (lo, hi) rolls each leg of every double-support start by a draw from that
+    range, rad (``StanceStartCfg``; negative brings the feet together), with a fixed seed.
     """
     lib = load_library(lib_name)
     table = FrameTable(lib)
@@ -125,6 +131,8 @@ def survival(
                 align_long_axis=align_long_axis,
             )
             cfg = replace(cfg, lying_start=lying)
+        if stance_roll is not None:
+            cfg = replace(cfg, stance_start=StanceStartCfg(prob=1.0, roll=stance_roll))
         env = TrackingEnv(cfg, player)
         obs = env.reset_all()
         start = env.robot_state()
@@ -234,6 +242,13 @@ def main() -> None:
         help="with --fallen-states: turn each state along the reference's long axis",
     )
     ap.add_argument(
+        "--stance-roll",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        help="roll each leg of double-support starts by U(LO, HI) rad (negative: feet closer)",
+    )
+    ap.add_argument(
         "--weight-noise",
         type=float,
         default=0.0,
@@ -270,6 +285,7 @@ def main() -> None:
         a.fallen_max_tilt_gap,
         a.align_long_axis,
         a.from_s,
+        tuple(a.stance_roll) if a.stance_roll else None,
     )
     if a.json:
         print(json.dumps(res, indent=2))
