@@ -10,7 +10,9 @@ alive frames whose reference root is above 0.3 m), and where in the clip (quarti
 the failed starts fell, and how the feet follow the reference's swings: of the steps where a
 reference foot is in the air, the share on which the robot's foot is off the floor too
 ("swing air"; a swing under way at a start is left out) and how much lower it is on
-average ("swing dz"). A policy can complete a
+average ("swing dz"), and how far apart sideways the feet stand where the completed starts
+end ("end gap", robot / reference: v107 got up with its feet 0.12-0.17 m apart, the
+reference's 0.24, and its kick then fell from that stance). A policy can complete a
 skill without doing it: the default policy of session 31 (v77) keeps its kicking foot on
 the floor and shuffles through walk, which neither completion nor the keypoint error shows.
 Use it to find the skill that needs a simpler motion or more training before reading
@@ -50,6 +52,7 @@ from switch_app.reference.frame import FrameTable, keypoint_names
 from switch_app.reference.players import TrajectoryPlayer
 from switch_app.robot import g1
 from switch_app.sim.env import StanceStartCfg, TerminationCfg, TrackingEnv
+from switch_app.sim.state import to_local
 from switch_app.train.config import PRESETS
 
 TRAIN_LYING = PRESETS["switch"]().env.lying_start
@@ -152,6 +155,7 @@ def survival(
         # the start puts the robot's foot in the air with the reference's. A foot's swings
         # count once its reference foot has been down since the start.
         begun = np.zeros((starts, len(feet)), bool)
+        gap = np.full((starts, 2), np.nan)  # (robot, reference) foot gap at each start's end
         while alive.any():
             act = policy.act(obs) if policy is not None else np.zeros((starts, 29))
             ref = env.source.current()  # this step's targets
@@ -174,6 +178,9 @@ def survival(
             for name, hit in ex["reasons"].items():
                 reasons[name] = reasons.get(name, 0) + int((now & np.asarray(hit, bool)).sum())
             fell |= now
+            ends = alive & done & ex["time_outs"]  # the feet where a completed start stands
+            if ends.any():
+                gap[ends] = np.stack([_foot_gap(st, feet), _foot_gap(ref, feet)], 1)[ends]
             alive &= ~done
         out[clip.name] = {
             "completed": float(1.0 - fell.mean()),
@@ -191,6 +198,9 @@ def survival(
             "swing_steps": swing[0],
             "swing_air": swing[1] / swing[0] if swing[0] else None,
             "swing_dz_m": swing[2] / swing[0] if swing[0] else None,
+            # Sideways distance between the feet where completed starts end (robot, ref), m:
+            # a robot that gets up with its feet together kicks from that stance.
+            "end_gap_m": _mean_pair(gap),
             # Lying starts by how they lie: [completed, starts].
             "by_landing": {
                 side: [int((m & ~fell).sum()), int(m.sum())]
@@ -200,6 +210,17 @@ def survival(
         }
         env.close()
     return out
+
+
+def _foot_gap(state, feet: list[int]) -> np.ndarray:
+    """(N,) left minus right foot position along the root's heading-frame y, m."""
+    local = to_local(state.body_pos_w[:, feet], state.root_pos_w, state.root_quat_w)
+    return local[:, 0, 1] - local[:, 1, 1]
+
+
+def _mean_pair(gap: np.ndarray) -> list[float] | None:
+    done = ~np.isnan(gap[:, 0])
+    return gap[done].mean(0).round(3).tolist() if done.any() else None
 
 
 def _median_p90(x: np.ndarray) -> list[float] | None:
@@ -293,6 +314,7 @@ def main() -> None:
     head = (
         f"{'skill':<10} {'completed':>9} {'survived s':>10} {'to play s':>9} {'mpbpe m':>8}"
         f" {'mpjpe rad':>9} {'root low m':>11} {'swing air':>9} {'swing dz m':>10}"
+        f" {'end gap m':>11}"
     )
     print(f"{head}  falls at clip s (quartiles), by reason")
     for name, r in res.items():
@@ -302,10 +324,11 @@ def main() -> None:
         low = "/".join(f"{x:.3f}" for x in r["root_low_m"]) if r["root_low_m"] else "-"
         air = "-" if r["swing_air"] is None else f"{100 * r['swing_air']:.0f}%"
         dz = "-" if r["swing_dz_m"] is None else f"{r['swing_dz_m']:+.3f}"
+        gap = "/".join(f"{x:.3f}" for x in r["end_gap_m"]) if r["end_gap_m"] else "-"
         print(
             f"{name:<10} {100 * r['completed']:>8.0f}% {r['survived_s']:>10.2f}"
             f" {r['to_play_s']:>9.2f} {r['mpbpe']:>8.3f} {r['mpjpe']:>9.3f} {low:>11}"
-            f" {air:>9} {dz:>10}  {where} {why}"
+            f" {air:>9} {dz:>10} {gap:>11}  {where} {why}"
         )
         if r["by_landing"]:
             lying = ", ".join(f"{k} {c}/{n}" for k, (c, n) in r["by_landing"].items())
