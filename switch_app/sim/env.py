@@ -157,7 +157,7 @@ class StanceStartCfg:
     (session 39). A perturbed reset rolls each leg about its hip, the ankle rolling back so
     the sole stays flat, and lowers the root to keep the lower sole on the floor. Off by
     default (``prob`` 0): trained with it at 0.4 and 0.8 (v114, v115, 2.5-4.3 M env steps
-    resumed from v107), the kick still fell from 14-16 of 16 rolled-in starts
+    resumed from v107), the kick still fell from 13-16 of 16 rolled-in starts
     (``skill_survival.py --stance-roll -0.12 -0.06``), and level seed 4 lost 10 trials.
     """
 
