@@ -389,9 +389,8 @@ class TrackingEnv:
         Returns the (M,) bool mask of perturbed rows (none while ``stance_start`` is off).
         """
         c = self.cfg.stance_start
-        hit = np.zeros(len(qpos), dtype=bool)
         if c.prob <= 0:
-            return hit
+            return np.zeros(len(qpos), dtype=bool)
         upright = -gravity_b(qpos[:, 3:7])[:, 2] > c.min_up_z
         hit = upright & ref.contact[ids].all(axis=1) & (self.rng.random(len(qpos)) < c.prob)
         d, (hl, hr, al, ar) = self._datas[0], self._stance_joints
