@@ -5,10 +5,30 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 from dataclasses import dataclass
 from typing import Literal
 
 BufferRule = Literal["skillmimic", "linear", "none"]
+
+HOLD_COST = 1e6
+"""Deployment cost added to a hop out of a ``GraphCfg.hold`` range: more than any path."""
+
+_FRAME_RANGE = re.compile(r"^(?P<skill>[^@\s]+)@(?P<lo>\d+)-(?P<hi>\d+)$")
+
+
+def parse_frame_range(spec: str, where: str) -> tuple[str, int, int]:
+    """Return (skill, lo, hi) of ``skill@lo-hi`` (local frames, lo <= hi); refuse other forms.
+
+    ``where`` names the setting in the error, e.g. ``graph.hold``.
+    """
+    m = _FRAME_RANGE.match(spec)
+    if m is None or int(m["lo"]) > int(m["hi"]):
+        raise ValueError(
+            f"{where}: {spec!r} is not a frame range; expected 'skill@lo-hi' with lo <= hi, "
+            "e.g. 'dance@180-195'"
+        )
+    return m["skill"], int(m["lo"]), int(m["hi"])
 
 
 @dataclass(frozen=True)
@@ -107,8 +127,18 @@ class GraphCfg:
     count_buffer_steps: bool = True
     """Deployment cost of a hop with N buffer nodes is d + lambda_sw + N (each buffer step
     costs 1 like a consecutive step) when True, and d + lambda_sw when False."""
+    hold: tuple[str, ...] = ()
+    """Frame ranges ``skill@lo-hi`` (local frames) the scheduler plays through: a hop out of
+    them costs ``HOLD_COST`` more at deployment, so a plan leaves the skill after ``hi``
+    (training still samples those hops; they stay in the graph). For a closing segment the
+    planner would otherwise skip: kick-v2-restance's get_up ends with a step that sets the
+    feet apart again, and every plan out of get_up (in v117's level and push trials) hopped
+    at frame 735, before it."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "hold", tuple(self.hold))  # JSON gives a list
+        for spec in self.hold:
+            parse_frame_range(spec, "graph.hold")
         if self.neighbours_per_skill < 1 or self.source_stride < 1:
             raise ValueError("neighbours_per_skill and source_stride must be >= 1")
         if self.max_buffer_nodes < 0 or self.buffer_distance_scale <= 0:
@@ -124,8 +154,15 @@ class GraphCfg:
             raise ValueError(f"unknown buffer_rule '{self.buffer_rule}'")
 
     def to_json(self) -> str:
-        """Return a canonical JSON form (sorted keys) used in the cache key."""
-        return json.dumps(dataclasses.asdict(self), sort_keys=True)
+        """Return a canonical JSON form (sorted keys) used in the cache key.
+
+        An empty ``hold`` is left out, so the configs of graphs cached before it existed keep
+        their keys.
+        """
+        fields = dataclasses.asdict(self)
+        if not fields["hold"]:
+            del fields["hold"]
+        return json.dumps(fields, sort_keys=True)
 
     @staticmethod
     def from_json(text: str) -> GraphCfg:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from switch_app.graph.config import GraphCfg
+from switch_app.graph.config import HOLD_COST, GraphCfg, parse_frame_range
 from switch_app.graph.costs import hop_cost, hop_edge_costs, num_buffer_nodes
 
 EDGE_CONSECUTIVE = 0
@@ -79,6 +79,13 @@ class SkillGraph:
             raise ValueError("transition endpoints must be frame nodes")
         if m and np.any(self.frame_skill[self.trans_src] == self.frame_skill[self.trans_dst]):
             raise ValueError("transitions must join different skills")
+        for spec in self.cfg.hold:
+            name = parse_frame_range(spec, "graph.hold")[0]
+            if name not in self.skill_names:
+                raise ValueError(
+                    f"graph.hold: {spec!r} names skill '{name}', which library "
+                    f"'{self.library_name}' does not have (skills: {', '.join(self.skill_names)})"
+                )
 
     # ---- sizes -----------------------------------------------------------------------------
     @property
@@ -179,7 +186,18 @@ class SkillGraph:
     @functools.cached_property
     def trans_cost(self) -> np.ndarray:
         """(M,) float64 deployment cost of each whole hop (d + lambda_sw, + N if counted)."""
-        return hop_cost(self.trans_distance, self.trans_num_buffers, self.cfg, self.root_gap)
+        cost = hop_cost(self.trans_distance, self.trans_num_buffers, self.cfg, self.root_gap)
+        return cost + self.trans_hold_cost
+
+    @functools.cached_property
+    def trans_hold_cost(self) -> np.ndarray:
+        """(M,) float64: ``HOLD_COST`` for hops out of a ``cfg.hold`` range, else 0."""
+        held = np.zeros(len(self.trans_src), bool)
+        skill, frame = self.frame_skill[self.trans_src], self.frame_index[self.trans_src]
+        for spec in self.cfg.hold:
+            name, lo, hi = parse_frame_range(spec, "graph.hold")
+            held |= (skill == self.skill_index(name)) & (frame >= lo) & (frame <= hi)
+        return np.where(held, HOLD_COST, 0.0)
 
     @property
     def root_gap(self) -> tuple[np.ndarray, np.ndarray]:
@@ -251,6 +269,7 @@ def _edge_table(g: SkillGraph) -> dict[str, np.ndarray]:
     consec = frames[~np.isin(frames, g.skill_offsets[1:] - 1)]
     n = g.trans_num_buffers.astype(np.int64)
     first_cost, buffer_cost = hop_edge_costs(g.trans_distance, n, g.cfg, g.root_gap)
+    first_cost = first_cost + g.trans_hold_cost
     # Hop edge: u -> b_1 (or straight to v when N = 0).
     hop_dst = np.where(n > 0, g.trans_first_buffer, g.trans_dst)
     # Buffer edges: b_k -> b_{k+1}, and b_N -> v.

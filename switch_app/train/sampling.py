@@ -22,12 +22,12 @@ module needs no graph API.
 from __future__ import annotations
 
 import hashlib
-import re
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from switch_app.graph.config import parse_frame_range
 from switch_app.reference.frame import FrameTable
 from switch_app.reference.players import (
     Trajectory,
@@ -37,9 +37,6 @@ from switch_app.reference.players import (
 
 EDGE_COLUMNS = ("p", "i", "q", "j", "n_buffer")
 """Edge array columns: source skill, its last frame, target skill, its first frame, buffers."""
-
-_FOCUS = re.compile(r"^(?P<skill>[^@\s]+)@(?P<lo>\d+)-(?P<hi>\d+)$")
-"""A focus range: ``skill@lo-hi``, local frames of one skill, ``lo <= hi``."""
 
 
 @dataclass(frozen=True)
@@ -330,13 +327,7 @@ def _checked_usage(usage: np.ndarray | None, n_edges: int) -> np.ndarray | None:
 
 def _parse_focus(spec: str) -> tuple[str, int, int]:
     """Return (skill, lo, hi) of a focus range ``skill@lo-hi``; refuse any other form."""
-    m = _FOCUS.match(spec)
-    if m is None or int(m["lo"]) > int(m["hi"]):
-        raise ValueError(
-            f"train.sampling.focus: {spec!r} is not a frame range; expected "
-            "'skill@lo-hi' with lo <= hi, e.g. 'dance@180-195'"
-        )
-    return m["skill"], int(m["lo"]), int(m["hi"])
+    return parse_frame_range(spec, "train.sampling.focus")
 
 
 def _resolve_focus(

@@ -183,3 +183,48 @@ def test_only_roll_over_is_out_of_a_commands_reach_on_builtin_roll():
     seven = gated.skill_names[:7]
     assert commandable_skills(gated, tau, "stand") == seven
     assert commandable_skills(gated, tau, "roll_over") == (*seven, "roll_over")
+
+
+def _get_up_exit_frame(library, cfg: GraphCfg, target: str, cache_dir) -> int:
+    """get_up's local frame where the plan from its 600th frame (the rise) to target hops."""
+    graph, _, _ = load_or_build(library, cfg, cache_dir)
+    table = compute_values(graph, target_prefix(graph, target, SchedulerCfg().tau))
+    path = reconstruct_path(graph, table, graph.frame_node("get_up", 600))
+    assert path.reached
+    return int(graph.frame_index[path.segments[0].last_node])
+
+
+@pytest.mark.parametrize("target", ["kick", "walk"])
+def test_a_hold_range_is_played_through_before_the_hop(library, tmp_path, target):
+    """Without a hold the plan leaves get_up once it stands (frame 735, before its end);
+    with ``get_up@700-745`` held it plays those frames and hops after them."""
+    last = library["get_up"].num_frames - 1
+    free = _get_up_exit_frame(library, GraphCfg(), target, tmp_path)
+    held = _get_up_exit_frame(library, GraphCfg(hold=("get_up@700-745",)), target, tmp_path)
+    assert 700 <= free <= 745, free
+    assert 745 < held <= last, held
+
+
+def test_a_hold_range_leaves_the_training_edges_and_the_default_key(library, tmp_path):
+    """hold is deployment-only: the same transitions as without it; an empty hold keeps the
+    cache key graphs had before the field existed."""
+    plain, _, _ = load_or_build(library, GraphCfg(), tmp_path)
+    held, _, _ = load_or_build(library, GraphCfg(hold=("get_up@700-745",)), tmp_path)
+    assert np.array_equal(plain.trans_src, held.trans_src)
+    assert np.array_equal(plain.trans_dst, held.trans_dst)
+    assert np.count_nonzero(held.trans_cost - plain.trans_cost) > 0
+    assert "hold" not in GraphCfg().to_json()
+
+
+@pytest.mark.parametrize(
+    ("hold", "message"),
+    [(("get_up:700-745",), "not a frame range"), (("get_up@745-700",), "lo <= hi")],
+)
+def test_a_malformed_hold_range_is_refused(hold, message):
+    with pytest.raises(ValueError, match=message):
+        GraphCfg(hold=hold)
+
+
+def test_a_hold_range_of_an_unknown_skill_is_refused(library, tmp_path):
+    with pytest.raises(ValueError, match="names skill 'backflip'"):
+        load_or_build(library, GraphCfg(hold=("backflip@0-10",)), tmp_path)
