@@ -133,7 +133,8 @@ class GraphCfg:
     (training still samples those hops; they stay in the graph). For a closing segment the
     planner would otherwise skip: kick-v2-restance's get_up ends with a step that sets the
     feet apart again, and every plan out of get_up (in v117's level and push trials) hopped
-    at frame 735, before it."""
+    at frame 735, before it. Played (``get_up@700-925``), the step cost v117 at 3.29 M its
+    pushes: 11 of 30 resumed on seed 7 against 30 without, the e-stops in the step itself."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "hold", tuple(self.hold))  # JSON gives a list
