@@ -17,7 +17,7 @@ from typing import Annotated, Any, Union
 
 import tyro
 
-from switch_app.cli import compare, evaluate, fallen, graph, motions, train
+from switch_app.cli import compare, evaluate, fallen, graph, motions, train, widen
 from switch_app.motion.clip import MotionError
 
 Command = tuple[type, Callable[[Any], object]]
@@ -41,6 +41,7 @@ COMMANDS: dict[str, Command | CommandGroup] = {
     "eval": (evaluate.EvalConfig, evaluate.run_eval),
     "compare": (compare.CompareConfig, compare.run_compare),
     "fallen": (fallen.FallenConfig, fallen.run_fallen),
+    "widen": (widen.WidenConfig, widen.run_widen),
 }
 """Top-level name -> command or group; see the module docstring to add one."""
 DESCRIPTION = (

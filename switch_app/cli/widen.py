@@ -1,0 +1,74 @@
+r"""``switch widen``: a training state with wider networks, to ``--resume`` from (layer: cli).
+
+Examples::
+
+    mkdir -p runs/wide && cp runs/base/{train_log.csv,config.json,metadata.json} runs/wide/
+    switch widen --state runs/base/train_state.pt --out runs/wide/train_state.pt \
+        --actor-hidden-dims 512 256 --critic-hidden-dims 512 256
+    switch train ... --resume --out runs/wide \
+        --train.ppo.actor-hidden-dims 512 256 --train.ppo.critic-hidden-dims 512 256
+
+The widened networks compute what the old ones did (``switch_app.train.widen``); the run goes
+on with its optimiser, sampler, curricula and counters.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from switch_app.train import checkpoint as ckpt_io
+from switch_app.train.widen import WidenError, hidden_dims, widen_state
+
+
+@dataclass(frozen=True)
+class WidenConfig:
+    """Widen the actor and critic MLPs of a training state (train_state.pt), function-preserving."""
+
+    state: Path
+    """Training state to widen (a run folder's train_state.pt); it is left as it is."""
+    out: Path
+    """Where to write the widened state (atomically); must differ from ``state``."""
+    actor_hidden_dims: tuple[int, ...] = (512, 256)
+    """New actor hidden sizes: as many layers as now, none narrower."""
+    critic_hidden_dims: tuple[int, ...] = (512, 256)
+    """New critic hidden sizes: as many layers as now, none narrower."""
+    seed: int = 0
+    """Seed of the new units' incoming weights."""
+    json: bool = False
+    """Print a JSON summary instead of text."""
+
+
+def run_widen(cfg: WidenConfig) -> dict:
+    """Widen ``cfg.state`` into ``cfg.out`` and print what changed; return the summary."""
+    if Path(cfg.out).resolve() == Path(cfg.state).resolve():
+        raise SystemExit(f"switch widen: error: --out {cfg.out} is --state; write a new file")
+    try:
+        state = ckpt_io.load_checkpoint(cfg.state, ckpt_io.TRAINING)
+        wide = widen_state(state, cfg.actor_hidden_dims, cfg.critic_hidden_dims, cfg.seed)
+    except (ckpt_io.CheckpointError, WidenError) as e:
+        raise SystemExit(f"switch widen: error: {cfg.state}: {e}") from None
+    ckpt_io.save_checkpoint(cfg.out, wide)
+    summary = {
+        "state": str(cfg.state),
+        "out": str(cfg.out),
+        "env_steps": int(state["env_steps"]),
+        **{
+            f"{net}_hidden_dims": [list(hidden_dims(state[net])), list(hidden_dims(wide[net]))]
+            for net in ("actor", "critic")
+        },
+        **{
+            f"{net}_parameters": [sum(v.numel() for v in s[net].values()) for s in (state, wide)]
+            for net in ("actor", "critic")
+        },
+    }
+    if cfg.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        for net in ("actor", "critic"):
+            (a, b), (n, m) = summary[f"{net}_hidden_dims"], summary[f"{net}_parameters"]
+            print(f"{net}: hidden {a} -> {b}, {n} -> {m} parameters")
+        print(f"wrote {cfg.out} (at {summary['env_steps']} env steps); resume it with the new")
+        print("dims: --train.ppo.actor-hidden-dims ... --train.ppo.critic-hidden-dims ...")
+    return summary

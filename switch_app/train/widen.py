@@ -1,0 +1,124 @@
+"""Widen a training state's actor and critic MLPs without changing what they compute (layer: train).
+
+A resumed run keeps its optimiser, sampler and curricula (``--resume``); a warm start with
+``--init-from`` resets them. Neither can change the network's size. ``widen_state`` grows every
+hidden layer of the rsl_rl MLPs (``mlp.0``, ``mlp.2``, ... with an activation between) to wider
+ones, function-preserving (the zero-init variant of Net2WiderNet, Chen et al. 2016):
+
+- a new unit's incoming weights are drawn at the std of its layer's old weights (its bias 0),
+  so it computes something and its outgoing weights get gradients;
+- every weight reading a new unit is 0, so the old units, and the outputs, are unchanged;
+- Adam's moments of new entries are 0 (the old ones are kept), and the anchor of an anchored
+  fine-tune gets the new entries' initial values.
+
+Session 40 measured it on v117's 3.29 M state (256 x 128 -> 512 x 256, resumed with the same
+command): 131 of 150 level trials on seed 4 at 5.97 M, where the narrow run fell to 101 at
+5.94 M, its get_up rise forgotten.
+"""
+
+from __future__ import annotations
+
+import re
+
+import torch
+
+_LINEAR = re.compile(r"^mlp\.(\d+)\.weight$")
+
+
+class WidenError(ValueError):
+    """The state cannot be widened as asked; the message names the network and the layer."""
+
+
+def hidden_dims(net: dict[str, torch.Tensor]) -> tuple[int, ...]:
+    """Return the hidden layer sizes of an rsl_rl MLP state dict (``mlp.K.weight`` rows)."""
+    layers = _linear_layers(net)
+    return tuple(int(net[f"mlp.{k}.weight"].shape[0]) for k in layers[:-1])
+
+
+def _linear_layers(net: dict[str, torch.Tensor]) -> list[int]:
+    layers = sorted(int(m[1]) for key in net if (m := _LINEAR.match(key)))
+    if len(layers) < 2:
+        raise WidenError("no MLP with a hidden layer ('mlp.K.weight' keys) in the state")
+    return layers
+
+
+def _widen_net(
+    net: dict[str, torch.Tensor], dims: tuple[int, ...], name: str, gen: torch.Generator
+) -> dict[str, torch.Tensor]:
+    """Return a copy of ``net`` with hidden sizes ``dims``, computing the same function."""
+    old = hidden_dims(net)
+    if len(dims) != len(old):
+        raise WidenError(f"{name}: {len(old)} hidden layers {old}, asked for {len(dims)} {dims}")
+    if any(d < o for d, o in zip(dims, old, strict=True)):
+        raise WidenError(f"{name}: hidden sizes {dims} must not be narrower than {old}")
+    out = dict(net)
+    layers = _linear_layers(net)
+    sizes_in = [int(net[f"mlp.{layers[0]}.weight"].shape[1]), *dims]
+    sizes_out = [*dims, int(net[f"mlp.{layers[-1]}.weight"].shape[0])]
+    for k, rows, cols in zip(layers, sizes_out, sizes_in, strict=True):
+        w, b = net[f"mlp.{k}.weight"], net[f"mlp.{k}.bias"]
+        r0, c0 = w.shape
+        new_w = torch.zeros(rows, cols, dtype=w.dtype)
+        new_w[:r0, :c0] = w  # columns >= c0 read new units: 0
+        new_w[r0:, :c0] = torch.randn(rows - r0, c0, generator=gen, dtype=w.dtype) * w.std()
+        new_b = torch.zeros(rows, dtype=b.dtype)
+        new_b[:r0] = b
+        out[f"mlp.{k}.weight"], out[f"mlp.{k}.bias"] = new_w, new_b
+    return out
+
+
+def _is_parameter(key: str) -> bool:
+    """Return whether the optimiser holds this entry (the normaliser's buffers it does not)."""
+    return not key.startswith("obs_normalizer.")
+
+
+def _pad(old: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    """Return ``like``'s shape with ``old`` in its leading corner and zeros elsewhere."""
+    out = torch.zeros_like(like)
+    out[tuple(slice(0, n) for n in old.shape)] = old
+    return out
+
+
+def widen_state(
+    state: dict, actor_dims: tuple[int, ...], critic_dims: tuple[int, ...], seed: int = 0
+) -> dict:
+    """Return a copy of a training state with wider actor and critic MLPs (see module doc).
+
+    The optimiser's parameter order is the actor's state dict, then the critic's, less the
+    observation normaliser's buffers (rsl_rl's PPO); a state whose moments do not line up
+    with that is refused.
+    """
+    gen = torch.Generator().manual_seed(seed)
+    new = dict(state)
+    new["actor"] = _widen_net(state["actor"], tuple(actor_dims), "actor", gen)
+    new["critic"] = _widen_net(state["critic"], tuple(critic_dims), "critic", gen)
+    if "anchor" in state:  # old entries: the anchor's; new ones: where the widened actor starts
+        new["anchor"] = {}
+        for k, v in state["anchor"].items():
+            a = new["actor"][k].clone()
+            a[tuple(slice(0, n) for n in v.shape)] = v
+            new["anchor"][k] = a
+    params = [(net, k) for net in ("actor", "critic") for k in state[net] if _is_parameter(k)]
+    opt = {**state["optimizer"], "state": {}}
+    for i, moments in state["optimizer"]["state"].items():
+        net, key = params[int(i)]
+        if moments["exp_avg"].shape != state[net][key].shape:
+            raise WidenError(
+                f"optimizer entry {i}: moments of shape {tuple(moments['exp_avg'].shape)} do "
+                f"not match {net} '{key}' {tuple(state[net][key].shape)}"
+            )
+        target = new[net][key]
+        opt["state"][i] = {
+            **moments,
+            "exp_avg": _pad(moments["exp_avg"], target),
+            "exp_avg_sq": _pad(moments["exp_avg_sq"], target),
+        }
+    new["optimizer"] = opt
+    config = dict(state["config"])
+    config["ppo"] = {
+        **config["ppo"],
+        "actor_hidden_dims": list(actor_dims),
+        "critic_hidden_dims": list(critic_dims),
+    }
+    new["config"] = config
+    return new

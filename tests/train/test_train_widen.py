@@ -1,0 +1,97 @@
+"""Widening a training state: same actions and values, a resumable run, clear refusals."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+import torch
+from tiny_run import TINY_EDGES, tiny_cfg, tiny_library
+
+from switch_app.cli.widen import WidenConfig, run_widen
+from switch_app.train.checkpoint import load_checkpoint
+from switch_app.train.runner import TRAIN_STATE, Runner
+from switch_app.train.widen import WidenError, hidden_dims, widen_state
+
+WIDE = (48, 40)
+
+
+@pytest.fixture(scope="module")
+def library():
+    return tiny_library()
+
+
+@pytest.fixture(scope="module")
+def run(library, tmp_path_factory):
+    """A 2-iteration tiny run (32 x 32 networks, with the observation normaliser)."""
+    out = tmp_path_factory.mktemp("narrow")
+    runner = Runner(tiny_cfg(iterations=2), library, TINY_EDGES, out)
+    runner.learn()
+    yield runner, out
+    runner.close()
+
+
+def _wide_cfg(iterations: int):
+    cfg = tiny_cfg(iterations=iterations)
+    return replace(cfg, ppo=replace(cfg.ppo, actor_hidden_dims=WIDE, critic_hidden_dims=WIDE))
+
+
+def test_widened_networks_act_and_value_as_before(run, library, tmp_path):
+    runner, out = run
+    state = load_checkpoint(out / TRAIN_STATE)
+    wide = widen_state(state, WIDE, WIDE)
+    assert hidden_dims(wide["actor"]) == WIDE and hidden_dims(wide["critic"]) == WIDE
+    assert hidden_dims(state["actor"]) == (32, 32)  # the source is left as it was
+    path = tmp_path / TRAIN_STATE
+    torch.save(wide, path)
+    resumed = Runner(_wide_cfg(iterations=3), library, TINY_EDGES, tmp_path)
+    resumed.load(path)
+    obs = runner.env.get_observations()
+    with torch.no_grad():
+        a0 = runner.alg.get_policy()(obs)
+        a1 = resumed.alg.get_policy()(obs)
+        v0, v1 = runner.alg.critic(obs), resumed.alg.critic(obs)
+    assert torch.allclose(a0, a1, atol=1e-5) and torch.allclose(v0, v1, atol=1e-5)
+    assert (resumed.iteration, resumed.env_steps) == (runner.iteration, runner.env_steps)
+    before = {k: v.clone() for k, v in resumed.alg.get_policy().state_dict().items()}
+    resumed.learn()  # one more iteration trains the new units as well
+    after = resumed.alg.get_policy().state_dict()
+    assert resumed.iteration == 3
+    assert not torch.equal(before["mlp.2.weight"][:, 32:], after["mlp.2.weight"][:, 32:])
+    resumed.close()
+
+
+def test_new_entries_start_with_zero_moments_and_the_old_ones_keep_theirs(run):
+    state = load_checkpoint(run[1] / TRAIN_STATE)
+    wide = widen_state(state, WIDE, WIDE)
+    old, new = state["optimizer"]["state"], wide["optimizer"]["state"]
+    assert old.keys() == new.keys()
+    for i in old:
+        m0, m1 = old[i]["exp_avg_sq"], new[i]["exp_avg_sq"]
+        corner = tuple(slice(0, n) for n in m0.shape)
+        assert torch.equal(m1[corner], m0)
+        assert m1.sum() == pytest.approx(m0.sum())  # the rest is 0
+    assert wide["config"]["ppo"]["actor_hidden_dims"] == list(WIDE)
+
+
+@pytest.mark.parametrize(
+    ("actor", "message"), [((16, 32), "narrower"), ((48, 40, 8), "hidden layers")]
+)
+def test_a_narrower_or_deeper_network_is_refused(run, actor, message):
+    state = load_checkpoint(run[1] / TRAIN_STATE)
+    with pytest.raises(WidenError, match=f"actor: .*{message}"):
+        widen_state(state, actor, WIDE)
+
+
+def test_cli_writes_a_new_file_and_refuses_to_overwrite_its_source(run, tmp_path, capsys):
+    src = run[1] / TRAIN_STATE
+    out = tmp_path / "wide.pt"
+    summary = run_widen(WidenConfig(state=src, out=out, actor_hidden_dims=WIDE, json=True))
+    assert summary["actor_hidden_dims"] == [[32, 32], list(WIDE)]
+    assert summary["critic_hidden_dims"] == [[32, 32], [512, 256]]
+    assert hidden_dims(load_checkpoint(out)["critic"]) == (512, 256)
+    assert '"actor_parameters"' in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="write a new file"):
+        run_widen(WidenConfig(state=src, out=src))
+    with pytest.raises(SystemExit, match="not found"):
+        run_widen(WidenConfig(state=tmp_path / "none.pt", out=tmp_path / "x.pt"))
