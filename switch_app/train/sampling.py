@@ -16,7 +16,7 @@ well as mastered ones. Session 6 trained it 5.8 M steps from the shipped policy:
 minute of kungfu reference fell from 30-130 to about 0, but the policy drifted all the same
 (get_up from held-out real falls 56 % -> 41 % at 1.7 M -> 0 % at 4.8 M; push recovery 18 ->
 13 -> 0 of 30), so the default stays r. Edges are a plain ``(E, 5)`` int array, so this
-module needs no graph API.
+module needs no graph API; it shares only the ``skill@lo-hi`` parser with ``GraphCfg.hold``.
 """
 
 from __future__ import annotations
