@@ -45,9 +45,12 @@ def run_widen(cfg: WidenConfig) -> dict:
     if Path(cfg.out).resolve() == Path(cfg.state).resolve():
         raise SystemExit(f"switch widen: error: --out {cfg.out} is --state; write a new file")
     try:
-        state = ckpt_io.load_checkpoint(cfg.state, ckpt_io.TRAINING)
+        state = ckpt_io.load_checkpoint(cfg.state, ckpt_io.TRAINING)  # errors name the file
+    except ckpt_io.CheckpointError as e:
+        raise SystemExit(f"switch widen: error: {e}") from None
+    try:
         wide = widen_state(state, cfg.actor_hidden_dims, cfg.critic_hidden_dims, cfg.seed)
-    except (ckpt_io.CheckpointError, WidenError) as e:
+    except WidenError as e:
         raise SystemExit(f"switch widen: error: {cfg.state}: {e}") from None
     ckpt_io.save_checkpoint(cfg.out, wide)
     summary = {

@@ -95,3 +95,10 @@ def test_cli_writes_a_new_file_and_refuses_to_overwrite_its_source(run, tmp_path
         run_widen(WidenConfig(state=src, out=src))
     with pytest.raises(SystemExit, match="not found"):
         run_widen(WidenConfig(state=tmp_path / "none.pt", out=tmp_path / "x.pt"))
+
+
+def test_cli_names_the_file_and_the_layer_it_cannot_widen(run, tmp_path):
+    src = run[1] / TRAIN_STATE
+    with pytest.raises(SystemExit, match=rf"{src}: actor: .*narrower"):
+        run_widen(WidenConfig(state=src, out=tmp_path / "x.pt", actor_hidden_dims=(16, 16)))
+    assert not (tmp_path / "x.pt").exists()
