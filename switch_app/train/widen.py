@@ -58,12 +58,10 @@ def _widen_net(
     for k, rows, cols in zip(layers, sizes_out, sizes_in, strict=True):
         w, b = net[f"mlp.{k}.weight"], net[f"mlp.{k}.bias"]
         r0, c0 = w.shape
-        new_w = torch.zeros(rows, cols, dtype=w.dtype)
-        new_w[:r0, :c0] = w  # columns >= c0 read new units: 0
+        new_w = _into_corner(torch.zeros(rows, cols, dtype=w.dtype), w)  # reading new units: 0
         new_w[r0:, :c0] = torch.randn(rows - r0, c0, generator=gen, dtype=w.dtype) * w.std()
-        new_b = torch.zeros(rows, dtype=b.dtype)
-        new_b[:r0] = b
-        out[f"mlp.{k}.weight"], out[f"mlp.{k}.bias"] = new_w, new_b
+        out[f"mlp.{k}.weight"] = new_w
+        out[f"mlp.{k}.bias"] = _into_corner(torch.zeros(rows, dtype=b.dtype), b)
     return out
 
 
@@ -72,11 +70,15 @@ def _is_parameter(key: str) -> bool:
     return not key.startswith("obs_normalizer.")
 
 
+def _into_corner(target: torch.Tensor, old: torch.Tensor) -> torch.Tensor:
+    """Write ``old`` into the leading corner of ``target`` (in place) and return ``target``."""
+    target[tuple(slice(0, n) for n in old.shape)] = old
+    return target
+
+
 def _pad(old: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
     """Return ``like``'s shape with ``old`` in its leading corner and zeros elsewhere."""
-    out = torch.zeros_like(like)
-    out[tuple(slice(0, n) for n in old.shape)] = old
-    return out
+    return _into_corner(torch.zeros_like(like), old)
 
 
 def widen_state(
@@ -93,11 +95,9 @@ def widen_state(
     new["actor"] = _widen_net(state["actor"], tuple(actor_dims), "actor", gen)
     new["critic"] = _widen_net(state["critic"], tuple(critic_dims), "critic", gen)
     if "anchor" in state:  # old entries: the anchor's; new ones: where the widened actor starts
-        new["anchor"] = {}
-        for k, v in state["anchor"].items():
-            a = new["actor"][k].clone()
-            a[tuple(slice(0, n) for n in v.shape)] = v
-            new["anchor"][k] = a
+        new["anchor"] = {
+            k: _into_corner(new["actor"][k].clone(), v) for k, v in state["anchor"].items()
+        }
     params = [(net, k) for net in ("actor", "critic") for k in state[net] if _is_parameter(k)]
     opt = {**state["optimizer"], "state": {}}
     for i, moments in state["optimizer"]["state"].items():
