@@ -10,6 +10,13 @@ Examples::
 
 The widened networks compute what the old ones did (``switch_app.train.widen``); the run goes
 on with its optimiser, sampler, curricula and counters.
+
+A shipped checkpoint (``checkpoint.pt``, the actor only) widens too, for a warm start whose
+critic starts fresh at the run's size::
+
+    switch widen --state policies/default/checkpoint.pt --out runs/wide77.pt
+    switch train ... --init-from runs/wide77.pt --train.critic-warmup-steps 200000 \
+        --train.ppo.actor-hidden-dims 512 256 --train.ppo.critic-hidden-dims 512 256
 """
 
 from __future__ import annotations
@@ -19,21 +26,23 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from switch_app.train import checkpoint as ckpt_io
-from switch_app.train.widen import WidenError, hidden_dims, widen_state
+from switch_app.train.widen import WidenError, hidden_dims, widen_policy, widen_state
 
 
 @dataclass(frozen=True)
 class WidenConfig:
-    """Widen the actor and critic MLPs of a training state (train_state.pt), function-preserving."""
+    """Widen a train state's actor and critic MLPs, or a checkpoint's actor, function-preserving."""
 
     state: Path
-    """Training state to widen (a run folder's train_state.pt); it is left as it is."""
+    """Training state (a run folder's train_state.pt) or shipped checkpoint (checkpoint.pt)
+    to widen; it is left as it is."""
     out: Path
     """Where to write the widened state (atomically); must differ from ``state``."""
     actor_hidden_dims: tuple[int, ...] = (512, 256)
     """New actor hidden sizes: as many layers as now, none narrower."""
     critic_hidden_dims: tuple[int, ...] = (512, 256)
-    """New critic hidden sizes: as many layers as now, none narrower."""
+    """New critic hidden sizes: as many layers as now, none narrower (a training state only;
+    a shipped checkpoint has no critic)."""
     seed: int = 0
     """Seed of the new units' incoming weights."""
     json: bool = False
@@ -45,33 +54,39 @@ def run_widen(cfg: WidenConfig) -> dict:
     if Path(cfg.out).resolve() == Path(cfg.state).resolve():
         raise SystemExit(f"switch widen: error: --out {cfg.out} is --state; write a new file")
     try:
-        state = ckpt_io.load_checkpoint(cfg.state, ckpt_io.TRAINING)  # errors name the file
+        state = ckpt_io.load_checkpoint(cfg.state)  # errors name the file
     except ckpt_io.CheckpointError as e:
         raise SystemExit(f"switch widen: error: {e}") from None
+    nets = ("actor", "critic") if state["kind"] == ckpt_io.TRAINING else ("actor",)
     try:
-        wide = widen_state(state, cfg.actor_hidden_dims, cfg.critic_hidden_dims, cfg.seed)
+        if state["kind"] == ckpt_io.TRAINING:
+            wide = widen_state(state, cfg.actor_hidden_dims, cfg.critic_hidden_dims, cfg.seed)
+        else:
+            wide = widen_policy(state, cfg.actor_hidden_dims, cfg.seed)
     except WidenError as e:
         raise SystemExit(f"switch widen: error: {cfg.state}: {e}") from None
     ckpt_io.save_checkpoint(cfg.out, wide)
     summary = {
         "state": str(cfg.state),
         "out": str(cfg.out),
+        "kind": state["kind"],
         "env_steps": int(state["env_steps"]),
         **{
             f"{net}_hidden_dims": [list(hidden_dims(state[net])), list(hidden_dims(wide[net]))]
-            for net in ("actor", "critic")
+            for net in nets
         },
         **{
             f"{net}_parameters": [sum(v.numel() for v in s[net].values()) for s in (state, wide)]
-            for net in ("actor", "critic")
+            for net in nets
         },
     }
     if cfg.json:
         print(json.dumps(summary, indent=2))
     else:
-        for net in ("actor", "critic"):
+        for net in nets:
             (a, b), (n, m) = summary[f"{net}_hidden_dims"], summary[f"{net}_parameters"]
             print(f"{net}: hidden {a} -> {b}, {n} -> {m} parameters")
-        print(f"wrote {cfg.out} (at {summary['env_steps']} env steps); resume it with the new")
+        how = "resume it" if len(nets) == 2 else "warm-start from it (--init-from; no critic)"
+        print(f"wrote {cfg.out} (at {summary['env_steps']} env steps); {how} with the new")
         print("dims: --train.ppo.actor-hidden-dims ... --train.ppo.critic-hidden-dims ...")
     return summary

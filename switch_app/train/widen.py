@@ -11,6 +11,9 @@ ones, function-preserving (the zero-init variant of Net2WiderNet, Chen et al. 20
 - Adam's moments of new entries are 0 (the old ones are kept), and the anchor of an anchored
   fine-tune gets the new entries' initial values.
 
+``widen_policy`` does the same to a shipped checkpoint (``checkpoint.pt``: the actor only),
+for a warm start with ``--init-from`` whose critic starts fresh (``critic_warmup_steps``).
+
 Session 40 measured it on v117's 3.29 M state (256 x 128 -> 512 x 256, resumed with the same
 command): 131 of 150 level trials on seed 4 at 5.97 M, where the narrow run fell to 101 at
 5.94 M, its get_up rise forgotten.
@@ -114,11 +117,25 @@ def widen_state(
             "exp_avg_sq": _pad(moments["exp_avg_sq"], target),
         }
     new["optimizer"] = opt
-    config = dict(state["config"])
-    config["ppo"] = {
-        **config["ppo"],
-        "actor_hidden_dims": list(actor_dims),
-        "critic_hidden_dims": list(critic_dims),
-    }
-    new["config"] = config
+    new["config"] = _with_dims(state["config"], actor_dims, critic_dims)
     return new
+
+
+def widen_policy(ckpt: dict, actor_dims: tuple[int, ...], seed: int = 0) -> dict:
+    """Return a copy of a policy checkpoint with a wider actor MLP, function-preserving.
+
+    A shipped checkpoint has no critic and no optimiser; the run it warm-starts
+    (``--init-from``, with the wide dims) builds a fresh critic at its own size.
+    """
+    gen = torch.Generator().manual_seed(seed)
+    new = dict(ckpt)
+    new["actor"] = _widen_net(ckpt["actor"], tuple(actor_dims), "actor", gen)
+    critic_dims = ckpt["config"]["ppo"]["critic_hidden_dims"]
+    new["config"] = _with_dims(ckpt["config"], actor_dims, critic_dims)
+    return new
+
+
+def _with_dims(config: dict, actor_dims, critic_dims) -> dict:
+    """Return ``config`` with the PPO hidden sizes replaced (the rest shared)."""
+    dims = {"actor_hidden_dims": list(actor_dims), "critic_hidden_dims": list(critic_dims)}
+    return {**config, "ppo": {**config["ppo"], **dims}}

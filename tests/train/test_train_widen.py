@@ -9,9 +9,9 @@ import torch
 from tiny_run import TINY_EDGES, tiny_cfg, tiny_library
 
 from switch_app.cli.widen import WidenConfig, run_widen
-from switch_app.train.checkpoint import load_checkpoint
-from switch_app.train.runner import TRAIN_STATE, Runner
-from switch_app.train.widen import WidenError, hidden_dims, widen_state
+from switch_app.train.checkpoint import POLICY, load_checkpoint, save_checkpoint
+from switch_app.train.runner import POLICY_FILE, TRAIN_STATE, Runner
+from switch_app.train.widen import WidenError, hidden_dims, widen_policy, widen_state
 
 WIDE = (48, 40)
 
@@ -102,3 +102,28 @@ def test_cli_names_the_file_and_the_layer_it_cannot_widen(run, tmp_path):
     with pytest.raises(SystemExit, match=rf"{src}: actor: .*narrower"):
         run_widen(WidenConfig(state=src, out=tmp_path / "x.pt", actor_hidden_dims=(16, 16)))
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_a_shipped_checkpoint_widens_its_actor_for_a_warm_start(run, library, tmp_path):
+    runner, out = run
+    ckpt = load_checkpoint(out / POLICY_FILE, POLICY)
+    wide = widen_policy(ckpt, WIDE)
+    assert "critic" not in wide and hidden_dims(wide["actor"]) == WIDE
+    assert wide["config"]["ppo"]["actor_hidden_dims"] == list(WIDE)
+    path = save_checkpoint(tmp_path / "wide.pt", wide)
+    warm = Runner(_wide_cfg(iterations=1), library, TINY_EDGES, tmp_path / "run")
+    warm.init_from(path)  # the critic is the run's own, fresh
+    obs = runner.env.get_observations()
+    with torch.no_grad():
+        a0, a1 = runner.alg.get_policy()(obs), warm.alg.get_policy()(obs)
+    assert torch.allclose(a0, a1, atol=1e-5)
+    warm.close()
+
+
+def test_cli_widens_a_shipped_checkpoint_without_a_critic(run, tmp_path, capsys):
+    out = tmp_path / "wide.pt"
+    summary = run_widen(WidenConfig(state=run[1] / POLICY_FILE, out=out, actor_hidden_dims=WIDE))
+    assert summary["kind"] == POLICY and "critic_hidden_dims" not in summary
+    assert summary["actor_hidden_dims"] == [[32, 32], list(WIDE)]
+    assert "--init-from" in capsys.readouterr().out
+    assert load_checkpoint(out, POLICY)["kind"] == POLICY
