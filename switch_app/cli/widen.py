@@ -57,9 +57,10 @@ def run_widen(cfg: WidenConfig) -> dict:
         state = ckpt_io.load_checkpoint(cfg.state)  # errors name the file
     except ckpt_io.CheckpointError as e:
         raise SystemExit(f"switch widen: error: {e}") from None
-    nets = ("actor", "critic") if state["kind"] == ckpt_io.TRAINING else ("actor",)
+    training = state["kind"] == ckpt_io.TRAINING
+    nets = ("actor", "critic") if training else ("actor",)
     try:
-        if state["kind"] == ckpt_io.TRAINING:
+        if training:
             wide = widen_state(state, cfg.actor_hidden_dims, cfg.critic_hidden_dims, cfg.seed)
         else:
             wide = widen_policy(state, cfg.actor_hidden_dims, cfg.seed)
@@ -86,7 +87,7 @@ def run_widen(cfg: WidenConfig) -> dict:
         for net in nets:
             (a, b), (n, m) = summary[f"{net}_hidden_dims"], summary[f"{net}_parameters"]
             print(f"{net}: hidden {a} -> {b}, {n} -> {m} parameters")
-        how = "resume it" if len(nets) == 2 else "warm-start from it (--init-from; no critic)"
+        how = "resume it" if training else "warm-start from it (--init-from; no critic)"
         print(f"wrote {cfg.out} (at {summary['env_steps']} env steps); {how} with the new")
         print("dims: --train.ppo.actor-hidden-dims ... --train.ppo.critic-hidden-dims ...")
     return summary
