@@ -1,7 +1,8 @@
 """Reward terms of the paper's Table I with ASAP kernels (layer: sim).
 
 Each task term is ``exp(-mean squared error / sigma)`` computed in the root heading frame
-(global x-y and yaw removed), so it is invariant to where the reference sits in the world.
+(global x-y and yaw removed; heights stay absolute), so it is invariant to where the
+reference sits in the world. ``root_height`` (ours, off by default) is the root's height alone.
 Every weight and sigma lives in :class:`RewardCfg`; a weight of ``None`` disables a term and a
 term's name is its logging key. The env multiplies the weighted sum by the policy dt.
 """
@@ -87,6 +88,17 @@ def body_ang_vel_local_error_exp(robot, ref, ctx, sigma: float) -> np.ndarray:
     return np.exp(-np.mean(np.sum(e**2, -1), -1) / sigma)
 
 
+def root_height_error_exp(robot, ref, ctx, sigma: float) -> np.ndarray:
+    """Root (pelvis) height tracking in the world, a sharper kernel on what the body terms see.
+
+    The keypoint terms keep z absolute, but their kernels are wide: v29 to v123 stand and move
+    5-12 cm under the reference, knees bent, at a cost of about 12 % of the reward per step
+    (TRAINING.md, sessions 14 and 42), and E_g-mpbpe counts it. Not in the paper's table:
+    weight 0 (off) unless a run sets it.
+    """
+    return np.exp(-((robot.root_pos_w[:, 2] - ref.root_pos_w[:, 2]) ** 2) / sigma)
+
+
 def joint_pos_error_exp(robot, ref, ctx, sigma: float) -> np.ndarray:
     """Joint angle tracking."""
     return np.exp(-np.mean((robot.joint_pos - ref.joint_pos) ** 2, -1) / sigma)
@@ -162,6 +174,7 @@ def default_terms() -> dict[str, RewardTerm | None]:
         "body_ang_vel": RewardTerm(body_ang_vel_local_error_exp, 0.5, {"sigma": 1.0}),
         "body_lin_vel": RewardTerm(body_lin_vel_local_error_exp, 0.5, {"sigma": 1.0}),
         "joint_pos": RewardTerm(joint_pos_error_exp, 0.75, {"sigma": 1.0}),
+        "root_height": RewardTerm(root_height_error_exp, 0.0, {"sigma": 0.01}),  # ours, off
         "joint_vel": RewardTerm(joint_vel_error_exp, 0.5, {"sigma": 1.0}),
         "foot_contact": RewardTerm(foot_contact_match_exp, 1.8, {"lam": 1.0}),
         "joint_pos_limit": RewardTerm(joint_pos_limit, -10.0, kind="penalty"),

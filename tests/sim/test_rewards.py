@@ -105,3 +105,27 @@ def test_disabled_term_and_penalty_scale(ref):
     _, parts = R.compute_rewards(R.RewardCfg(terms=terms), robot, ref, c, penalty_scale=0.1)
     assert "foot_contact" not in parts
     np.testing.assert_allclose(parts["action_rate"], -0.5 * 0.1 * 29)
+
+
+def test_root_height_is_off_by_default_and_sharp_when_on(ref):
+    # The whole robot 5 cm down: off (weight 0) the term adds nothing; on, it adds
+    # weight * exp(-0.05^2 / sigma).
+    robot = robot_from(ref)
+    down = RobotState(
+        **{
+            **robot.__dict__,
+            "qpos": robot.qpos - np.r_[0, 0, 0.05, np.zeros(33)],
+            "body_pos_w": robot.body_pos_w - [0, 0, 0.05],
+        }
+    )
+    assert R.default_terms()["root_height"].weight == 0.0
+    total, parts = R.compute_rewards(R.RewardCfg(), down, ref, ctx(4), penalty_scale=1.0)
+    np.testing.assert_allclose(parts["root_height"], 0.0)
+    np.testing.assert_allclose(R.root_height_error_exp(robot, ref, ctx(4), sigma=0.01), 1.0)
+    np.testing.assert_allclose(
+        R.root_height_error_exp(down, ref, ctx(4), sigma=0.01), np.exp(-0.0025 / 0.01), rtol=1e-6
+    )
+    on = R.RewardTerm(R.root_height_error_exp, 2.0, {"sigma": 0.01})
+    cfg = R.RewardCfg(terms={**R.default_terms(), "root_height": on})
+    total_on, _ = R.compute_rewards(cfg, down, ref, ctx(4), penalty_scale=1.0)
+    np.testing.assert_allclose(total_on - total, 2.0 * np.exp(-0.25), rtol=1e-5)
