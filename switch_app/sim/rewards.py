@@ -91,10 +91,11 @@ def body_ang_vel_local_error_exp(robot, ref, ctx, sigma: float) -> np.ndarray:
 def root_height_error_exp(robot, ref, ctx, sigma: float) -> np.ndarray:
     """Root (pelvis) height tracking in the world, a sharper kernel on what the body terms see.
 
-    The keypoint terms keep z absolute, but their kernels are wide: v29 to v123 stand and move
-    5-12 cm under the reference, knees bent, at a cost of about 12 % of the reward per step
-    (TRAINING.md, sessions 14 and 42), and E_g-mpbpe counts it. Not in the paper's table:
-    weight 0 (off) unless a run sets it.
+    The keypoint terms keep z absolute, but their kernels are wide: every policy measured
+    since v29 stands and moves 5-12 cm under the reference, knees bent, at a cost of about
+    12 % of the reward per step (TRAINING.md, session 14), and E_g-mpbpe counts it. Not in
+    the paper's table: weight 0 (off) unless a run sets it. Measured (session 42): at weight
+    2 it left v123's crouch where it was over 3 M env steps.
     """
     return np.exp(-((robot.root_pos_w[:, 2] - ref.root_pos_w[:, 2]) ** 2) / sigma)
 
@@ -174,9 +175,9 @@ def default_terms() -> dict[str, RewardTerm | None]:
         "body_ang_vel": RewardTerm(body_ang_vel_local_error_exp, 0.5, {"sigma": 1.0}),
         "body_lin_vel": RewardTerm(body_lin_vel_local_error_exp, 0.5, {"sigma": 1.0}),
         "joint_pos": RewardTerm(joint_pos_error_exp, 0.75, {"sigma": 1.0}),
-        "root_height": RewardTerm(root_height_error_exp, 0.0, {"sigma": 0.01}),  # ours, off
         "joint_vel": RewardTerm(joint_vel_error_exp, 0.5, {"sigma": 1.0}),
         "foot_contact": RewardTerm(foot_contact_match_exp, 1.8, {"lam": 1.0}),
+        "root_height": RewardTerm(root_height_error_exp, 0.0, {"sigma": 0.01}),  # ours, off
         "joint_pos_limit": RewardTerm(joint_pos_limit, -10.0, kind="penalty"),
         "joint_vel_limit": RewardTerm(joint_vel_limit, -5.0, kind="penalty"),
         "torque_limit": RewardTerm(torque_limit, -5.0, kind="penalty"),
