@@ -54,8 +54,11 @@ def make_synthetic_clip(
     return clip_from_qpos(name, 50.0, root, quat, jp)
 
 
-def make_synthetic_env(num_envs: int, frames: int = 100):
-    """A TrackingEnv whose every env replays one synthetic clip from frame 0 (close it)."""
+def make_synthetic_env(num_envs: int, frames: int = 100, **cfg):
+    """A TrackingEnv whose every env replays one synthetic clip from frame 0 (close it).
+
+    ``cfg``: EnvCfg fields to override.
+    """
     from switch_app.motion.library import MotionLibrary
     from switch_app.reference.frame import FrameTable
     from switch_app.reference.players import TrajectoryPlayer, single_skill_trajectory
@@ -63,7 +66,7 @@ def make_synthetic_env(num_envs: int, frames: int = 100):
 
     table = FrameTable(MotionLibrary("t", (make_synthetic_clip("a", frames),)))
     player = TrajectoryPlayer(table, lambda rng: single_skill_trajectory(table, 0, 0), num_envs)
-    return TrackingEnv(EnvCfg(num_envs=num_envs), player)
+    return TrackingEnv(EnvCfg(num_envs=num_envs, **cfg), player)
 
 
 def make_large_graph(num_frames: int = 100_000, num_edges: int = 40_000, num_skills: int = 8):

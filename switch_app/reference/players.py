@@ -154,6 +154,16 @@ class TrajectoryPlayer:
         ref = self.table.gather(self._frames, self._kappa)
         return apply_planar(ref, self._yaw, self._xy)
 
+    def ahead(self, steps: int) -> ReferenceFrame:
+        """Return the aligned targets ``steps`` steps on (clamped at each trajectory's end)."""
+        frames, kappa = np.empty(self.num_envs, np.int64), np.empty(self.num_envs, np.int64)
+        yaw, xy = np.empty(self.num_envs), np.empty((self.num_envs, 2))
+        for e, tr in enumerate(self._trajs):
+            t = min(int(self.t[e]) + steps, int(self.length[e]) - 1)
+            seg = tr.segment[t]
+            frames[e], kappa[e], yaw[e], xy[e] = tr.frames[t], tr.kappa[t], tr.yaw[seg], tr.xy[seg]
+        return apply_planar(self.table.gather(frames, kappa), yaw, xy)
+
     def before_hop(self) -> np.ndarray:
         """Return (N,) bool: the env plays a single skill (no hop yet, or none at all)."""
         hop = np.array([tr.transition for tr in self._trajs], np.int64)

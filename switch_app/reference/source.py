@@ -34,6 +34,15 @@ class ReferenceSource(Protocol):
         """Return the (N,) targets of the current step, in the world frame."""
         ...
 
+    def ahead(self, steps: int) -> ReferenceFrame:
+        """Return the (N,) targets ``steps`` policy steps on, as far as they are known now.
+
+        A reference that ends sooner gives its last frame; a scheduler gives what its
+        installed track plays (a replan may change it). Only a policy whose observation has
+        a lookahead (``ObsCfg.lookahead``) asks.
+        """
+        ...
+
     def finished(self) -> np.ndarray:
         """Return (N,) bool: the reference has no further frame (a time-out, not a failure)."""
         ...

@@ -155,6 +155,13 @@ class OnlineScheduler:
         """Return the (1,) world-frame target of the current step."""
         return self.player.current()
 
+    def ahead(self, steps: int) -> ReferenceFrame:
+        """Return the (1,) target ``steps`` steps on along the installed track.
+
+        During an e-stop the reference is held, so what lies ahead is the current target.
+        """
+        return self.current() if self._estop is not None else self.player.ahead(steps)
+
     def finished(self) -> np.ndarray:
         """Return [False]: the scheduler always keeps a reference alive."""
         return np.zeros(1, bool)

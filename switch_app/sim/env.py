@@ -581,6 +581,9 @@ class TrackingEnv:
         """Return (actor obs (N, D_a), critic obs (N, D_c)) as float32."""
         robot, ref = self.robot_state(), self.source.current()
         g = obs_terms.guidance(robot, ref, self.cfg.obs)
+        if self.cfg.obs.lookahead:  # guidance's last terms (observations.layout)
+            aheads = [self.source.ahead(k) for k in self.cfg.obs.lookahead]
+            g = np.concatenate([g, obs_terms.lookahead(ref, aheads)], axis=1)
         actor = np.concatenate([g, self._hist.reshape(self.num_envs, -1)], axis=1)
         critic = np.concatenate([actor, obs_terms.privileged(robot, ref)], axis=1)
         return actor.astype(np.float32), critic.astype(np.float32)

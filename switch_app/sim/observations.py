@@ -3,9 +3,10 @@
 Actor (paper Sec. III-B): guidance = reference keypoints in the reference root's heading
 frame and kappa; proprioception history of n steps = previous action, body-frame gravity,
 joint positions (relative to the default pose) and velocities, root angular velocity. Our
-additions, each switchable in ``ObsCfg``: reference joint positions and the root orientation
-error (6D). The critic also sees privileged state (robot keypoints, tracking errors, root
-linear velocity).
+additions, each switchable in ``ObsCfg``: reference joint positions, the root orientation
+error (6D) and a lookahead (the reference some steps on: its joints and where its root goes,
+seen from the current reference's root heading frame). The critic also sees privileged state
+(robot keypoints, tracking errors, root linear velocity).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_mul
+from switch_app.reference.frame import ReferenceFrame, quat_conj, quat_mul, yaw_of
 from switch_app.sim.state import RobotState, gravity_b, to_local, vec_to_local
 
 
@@ -28,10 +29,23 @@ class ObsCfg:
     """Add reference joint positions (29) to the guidance."""
     root_ori_error: bool = True
     """Add the reference root orientation in the robot root frame, as 2 rotation-matrix columns."""
+    lookahead: tuple[int, ...] = ()
+    """Policy steps ahead whose reference the actor also sees (joints, root pose); empty: none.
+
+    The paper's actor sees the current target only. A crouch held in every standing skill
+    (session 14) is a ready stance for whatever comes next; a lookahead tells what does."""
     kappa_scale: float = 0.1
     """kappa is fed as kappa * scale."""
     joint_vel_scale: float = 0.05
     ang_vel_scale: float = 0.25
+
+    def __post_init__(self) -> None:
+        steps = tuple(int(k) for k in self.lookahead)  # a JSON config gives a list
+        if any(k < 1 for k in steps) or len(set(steps)) != len(steps):
+            raise ValueError(
+                f"ObsCfg.lookahead: expected distinct steps >= 1, got {self.lookahead}"
+            )
+        object.__setattr__(self, "lookahead", steps)
 
 
 def quat_to_mat6(q: np.ndarray) -> np.ndarray:
@@ -71,6 +85,21 @@ def guidance(robot: RobotState, ref: ReferenceFrame, cfg: ObsCfg) -> np.ndarray:
     return np.concatenate(parts, axis=1)
 
 
+def lookahead(ref: ReferenceFrame, aheads: list[ReferenceFrame]) -> np.ndarray:
+    """Return the lookahead terms (N, 34 per frame ahead): joints, then root x, y, z, cos, sin.
+
+    The root's x and y are in the current reference's heading frame (z absolute, as in
+    ``to_local``); cos and sin are of its heading change since the current target.
+    """
+    parts = []
+    yaw0 = yaw_of(ref.root_quat_w)
+    for a in aheads:
+        root = to_local(a.root_pos_w[:, None], ref.root_pos_w, ref.root_quat_w)[:, 0]
+        dyaw = yaw_of(a.root_quat_w) - yaw0
+        parts += [a.joint_pos, root, np.cos(dyaw)[:, None], np.sin(dyaw)[:, None]]
+    return np.concatenate(parts, axis=1)
+
+
 def privileged(robot: RobotState, ref: ReferenceFrame) -> np.ndarray:
     """Return critic-only state (N, 6K + 5): robot keypoints, errors, root vel, heights."""
     n = len(ref.frame)
@@ -98,6 +127,8 @@ def layout(cfg: ObsCfg, num_keypoints: int, num_joints: int = 29) -> dict:
         g.append(("ref_joint_pos", num_joints))
     if cfg.root_ori_error:
         g.append(("root_ori_error_mat6", 6))
+    for k in cfg.lookahead:
+        g += [(f"ahead{k}_joint_pos", num_joints), (f"ahead{k}_root", 5)]
     p = [
         ("prev_action", num_joints),
         ("gravity_b", 3),
@@ -105,4 +136,7 @@ def layout(cfg: ObsCfg, num_keypoints: int, num_joints: int = 29) -> dict:
         ("joint_vel", num_joints),
         ("root_ang_vel_b", 3),
     ]
-    return {"cfg": asdict(cfg), "guidance": g, "proprio": p, "history": cfg.history}
+    c = asdict(cfg)
+    if not cfg.lookahead:  # the layout of every policy written before the lookahead existed
+        del c["lookahead"]
+    return {"cfg": c, "guidance": g, "proprio": p, "history": cfg.history}

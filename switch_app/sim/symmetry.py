@@ -11,11 +11,13 @@ one ``(perm, sign)`` pair per observation group does it: ``mirrored = obs[..., p
 - angular velocity (a pseudo-vector): negate x and z;
 - the 6D orientation error (first two columns of R): R' = M R M with M = diag(1, -1, 1), so
   the first column's signs are (1, -1, 1) and the second's (-1, 1, -1);
+- a lookahead's root (x, y, z, cos, sin of the heading change): negate y and sin;
 - kappa and heights are unchanged.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +26,8 @@ from switch_app.robot.symmetry import PSEUDO_SIGN, VEC_SIGN, Mirror
 from switch_app.sim.observations import privileged_layout
 
 _MAT6_SIGN = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+_AHEAD_ROOT_SIGN = np.array([1.0, -1.0, 1.0, 1.0, -1.0])
+_AHEAD = re.compile(r"^ahead\d+_(joint_pos|root)$")
 
 
 @dataclass(frozen=True)
@@ -46,7 +50,12 @@ def _term(name: str, size: int, m: Mirror) -> tuple[np.ndarray, np.ndarray]:
             raise ValueError(f"observation term {name}: size {size}, expected 3 x {k} keypoints")
         perm = (3 * m.body_perm[:, None] + np.arange(3)).reshape(-1)
         return perm, np.tile(VEC_SIGN, k)
-    if name in ("ref_joint_pos", "prev_action", "joint_pos_rel", "joint_vel"):
+    ahead = _AHEAD.match(name)
+    if ahead and ahead[1] == "root":
+        if size != 5:
+            raise ValueError(f"observation term {name}: size {size}, expected 5")
+        return np.arange(5), _AHEAD_ROOT_SIGN.copy()
+    if name in ("ref_joint_pos", "prev_action", "joint_pos_rel", "joint_vel") or ahead:
         if size != j:
             raise ValueError(f"observation term {name}: size {size}, expected {j} joints")
         return m.joint_perm.copy(), m.joint_sign.copy()

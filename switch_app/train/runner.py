@@ -289,13 +289,18 @@ class Runner:
     def _anchor_step(self) -> float:
         """Move the actor's weights ``anchor_decay`` of the way back to the warm start's.
 
+        An anchor entry that is NaN holds no weight back (``widen_inputs``: a new input).
+
         Returns the L2 distance of the actor's weights from the warm start's afterwards.
         """
         decay, sq = self.cfg.anchor_decay, 0.0
         with torch.no_grad():
             for name, p in self.alg.get_policy().named_parameters():
-                p.lerp_(self.anchor[name], decay)
-                sq += float(((p - self.anchor[name]) ** 2).sum())
+                a = self.anchor[name]
+                free = a.isnan()  # inputs added after the warm start (``widen_inputs``)
+                a = torch.where(free, p, a)
+                p.lerp_(a, decay)
+                sq += float(((p - a) ** 2).sum())
         return math.sqrt(sq)
 
     def _collect(self, obs):

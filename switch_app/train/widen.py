@@ -14,6 +14,12 @@ ones, function-preserving (the zero-init variant of Net2WiderNet, Chen et al. 20
 ``widen_policy`` does the same to a shipped checkpoint (``checkpoint.pt``: the actor only),
 for a warm start with ``--init-from`` whose critic starts fresh (``critic_warmup_steps``).
 
+``widen_inputs`` adds observation terms the same way: the actor's (and critic's) first layer
+gets zero columns for the reference lookahead (``ObsCfg.lookahead``), which the layout puts
+at the end of the guidance, so the policy acts as before and learns to read them. Their
+anchor entries are NaN, which the anchored update reads as "free": the elastic pull of an
+anchored fine-tune would otherwise hold the new columns at 0.
+
 Session 40 measured it on v117's 3.29 M state (256 x 128 -> 512 x 256, resumed with the same
 command): 131 of 150 level trials on seed 4 at 5.97 M, where the narrow run fell to 101 at
 5.94 M, its get_up rise forgotten.
@@ -24,6 +30,9 @@ from __future__ import annotations
 import re
 
 import torch
+
+from switch_app.sim.observations import ObsCfg, layout
+from switch_app.train.checkpoint import plain
 
 _LINEAR = re.compile(r"^mlp\.(\d+)\.weight$")
 
@@ -139,3 +148,83 @@ def _with_dims(config: dict, actor_dims, critic_dims) -> dict:
     """Return ``config`` with the PPO hidden sizes replaced (the rest shared)."""
     dims = {"actor_hidden_dims": list(actor_dims), "critic_hidden_dims": list(critic_dims)}
     return {**config, "ppo": {**config["ppo"], **dims}}
+
+
+def widen_inputs(state: dict, lookahead: tuple[int, ...]) -> dict:
+    """Return a copy of a training state or checkpoint whose actor also sees ``lookahead``.
+
+    The new guidance terms' columns of every first layer are 0 (so the networks compute
+    what they did), their Adam moments 0 and their anchor entries NaN (free). The layout,
+    observation size and config in the state are updated to the new observation.
+    """
+    meta = state["metadata"]
+    old = meta["obs_layout"]
+    cfg_old = ObsCfg(**old["cfg"])
+    steps = tuple(int(k) for k in lookahead)
+    if steps[: len(cfg_old.lookahead)] != cfg_old.lookahead or len(steps) == len(cfg_old.lookahead):
+        raise WidenError(
+            f"lookahead {list(steps)} must extend the state's {list(cfg_old.lookahead)} "
+            "(new steps go after the ones it has)"
+        )
+    cfg_new = ObsCfg(**{**old["cfg"], "lookahead": steps})
+    guidance = dict(old["guidance"])
+    new_layout = layout(cfg_new, guidance["ref_keypoints_local"] // 3)
+    if plain(layout(cfg_old, guidance["ref_keypoints_local"] // 3)) != plain(old):
+        raise WidenError(f"the state's observation layout {old} is not one this code writes")
+    at = sum(int(n) for _, n in old["guidance"])
+    count = sum(int(n) for _, n in new_layout["guidance"]) - at
+    new = dict(state)
+    for net in ("actor", "critic"):
+        if net in state:
+            new[net] = _net_inputs(state[net], at, count)
+    if "anchor" in state:
+        new["anchor"] = {
+            **state["anchor"],
+            "mlp.0.weight": _insert_columns(
+                state["anchor"]["mlp.0.weight"], at, count, float("nan")
+            ),
+        }
+    if "optimizer" in state:
+        params = [(net, k) for net in ("actor", "critic") for k in state[net] if _is_parameter(k)]
+        opt = {**state["optimizer"], "state": {}}
+        for i, moments in state["optimizer"]["state"].items():
+            net, key = params[int(i)]
+            if key == "mlp.0.weight":
+                moments = {
+                    **moments,
+                    "exp_avg": _insert_columns(moments["exp_avg"], at, count, 0.0),
+                    "exp_avg_sq": _insert_columns(moments["exp_avg_sq"], at, count, 0.0),
+                }
+            opt["state"][i] = moments
+        new["optimizer"] = opt
+    new["metadata"] = {
+        **meta,
+        "obs_layout": plain(new_layout),
+        "obs_dim": int(meta["obs_dim"]) + count,
+    }
+    env = state["config"]["env"]
+    obs = {**env["obs"], "lookahead": list(steps)}
+    new["config"] = {**state["config"], "env": {**env, "obs": obs}}
+    return new
+
+
+def _net_inputs(net: dict[str, torch.Tensor], at: int, count: int) -> dict[str, torch.Tensor]:
+    """Return ``net`` with ``count`` inputs added before input ``at``.
+
+    Their weights are 0; a normaliser gets mean 0 and variance 1 for them (they pass through
+    unscaled until it updates).
+    """
+    out = {**net, "mlp.0.weight": _insert_columns(net["mlp.0.weight"], at, count, 0.0)}
+    fill = {"obs_normalizer._mean": 0.0, "obs_normalizer._var": 1.0, "obs_normalizer._std": 1.0}
+    for key, value in fill.items():
+        if key in net:
+            out[key] = _insert_columns(net[key].reshape(1, -1), at, count, value).reshape(
+                *net[key].shape[:-1], -1
+            )
+    return out
+
+
+def _insert_columns(w: torch.Tensor, at: int, count: int, value: float) -> torch.Tensor:
+    """Return ``w`` (rows, cols) with ``count`` columns of ``value`` inserted before ``at``."""
+    fill = torch.full((w.shape[0], count), value, dtype=w.dtype)
+    return torch.cat([w[:, :at], fill, w[:, at:]], dim=1)

@@ -94,3 +94,16 @@ def test_player_from_starts_gives_each_env_its_start_again_on_a_full_reset(table
     player.step()
     player.reset(np.arange(3))
     assert list(player.frames) == [30, 37, 45]
+
+
+def test_ahead_is_the_target_steps_on_clamped_at_the_end(table):
+    trajs = iter([augmented_trajectory(table, 0, 20, 1, 5, n_buffer=3, lead=4)] * 2)
+    p = TrajectoryPlayer(table, lambda rng: next(trajs), num_envs=1)
+    seen = [p.ahead(k) for k in range(40)]
+    for k in range(40):  # what ahead(k) shows now is what current() shows k steps later
+        now = p.current()
+        np.testing.assert_array_equal(seen[k].frame, now.frame)
+        np.testing.assert_allclose(seen[k].root_pos_w, now.root_pos_w, atol=1e-6)
+        np.testing.assert_allclose(seen[k].root_quat_w, now.root_quat_w, atol=1e-6)
+        p.step()
+    assert p.finished().all() and seen[-1].frame.tolist() == [table.frame_id(1, 19)]

@@ -417,3 +417,25 @@ def test_a_stall_ends_when_the_reference_plays_into_another_skill():
     c.sched._stall = (2, ("kick", 0))  # as if stalled in the skill before this one
     c.run(1)
     assert not c.sched.stalled and c.of("stall_ended")[-1]["skill"] == "get_up"
+
+
+def test_ahead_shows_what_the_installed_track_plays_and_holds_during_an_estop():
+    s = make_scheduler()
+    c = Clock(s)
+    c.run(5)
+    s.command("walk")
+    c.run(2)  # the command's path is installed at the first observe
+    steps = (1, 10, 25)
+    seen, now, done, before = [s.ahead(k) for k in steps], s.current(), 0, len(c.events)
+    for k, want in zip(steps, seen, strict=True):
+        c.run(k - done)  # on the reference all along: no replan
+        done = k
+        got = s.current()
+        np.testing.assert_array_equal(got.frame, want.frame)
+        np.testing.assert_allclose(got.root_pos_w, want.root_pos_w, atol=1e-6)
+    assert seen[-1].frame[0] != now.frame[0]
+    assert "path_installed" not in [e["type"] for e in c.events[before:]]
+    s.estop()
+    c.run(2)
+    assert s.damping
+    np.testing.assert_array_equal(s.ahead(25).frame, s.current().frame)

@@ -70,3 +70,17 @@ def test_unknown_term_is_refused(env):
         group_mirror([("mystery", 3)], env.mirror)
     layout = env.obs_layout()
     assert len(actor_terms(layout)) == len(layout["guidance"]) + 3 * len(layout["proprio"])
+
+
+def test_a_lookahead_layout_mirrors_too():
+    from switch_app.sim.observations import ObsCfg
+
+    e = make_synthetic_env(1, obs=ObsCfg(lookahead=(5, 20)))
+    try:
+        actor_m, critic_m = env_mirrors(e)
+        obs, critic = e.observations()
+        assert len(actor_m.perm) == obs.shape[1] and len(critic_m.perm) == critic.shape[1]
+        x = np.random.default_rng(3).normal(size=(2, len(actor_m.perm)))
+        np.testing.assert_allclose(actor_m(actor_m(x)), x)
+    finally:
+        e.close()

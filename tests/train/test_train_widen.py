@@ -9,9 +9,16 @@ import torch
 from tiny_run import TINY_EDGES, tiny_cfg, tiny_library
 
 from switch_app.cli.widen import WidenConfig, run_widen
+from switch_app.sim.observations import ObsCfg
 from switch_app.train.checkpoint import POLICY, load_checkpoint, save_checkpoint
 from switch_app.train.runner import POLICY_FILE, TRAIN_STATE, Runner
-from switch_app.train.widen import WidenError, hidden_dims, widen_policy, widen_state
+from switch_app.train.widen import (
+    WidenError,
+    hidden_dims,
+    widen_inputs,
+    widen_policy,
+    widen_state,
+)
 
 WIDE = (48, 40)
 
@@ -127,3 +134,51 @@ def test_cli_widens_a_shipped_checkpoint_without_a_critic(run, tmp_path, capsys)
     assert summary["actor_hidden_dims"] == [[32, 32], list(WIDE)]
     assert "--init-from" in capsys.readouterr().out
     assert load_checkpoint(out, POLICY)["kind"] == POLICY
+
+
+def test_a_lookahead_widens_the_inputs_and_the_resumed_run_acts_as_before(run, library, tmp_path):
+    runner, out = run
+    state = load_checkpoint(out / TRAIN_STATE)
+    state["anchor"] = {k: v.clone() for k, v in state["actor"].items() if "normalizer" not in k}
+    wide = widen_inputs(state, (3, 6))
+    layout = wide["metadata"]["obs_layout"]
+    assert layout["cfg"]["lookahead"] == [3, 6] and wide["config"]["env"]["obs"]["lookahead"]
+    assert wide["metadata"]["obs_dim"] == state["metadata"]["obs_dim"] + 68
+    at = sum(n for _, n in state["metadata"]["obs_layout"]["guidance"])
+    new = slice(at, at + 68)
+    w0, w1 = state["actor"]["mlp.0.weight"], wide["actor"]["mlp.0.weight"]
+    assert torch.equal(w1[:, :at], w0[:, :at]) and torch.equal(w1[:, at + 68 :], w0[:, at:])
+    assert not w1[:, new].any() and wide["anchor"]["mlp.0.weight"][:, new].isnan().all()
+    std = wide["actor"]["obs_normalizer._std"].reshape(-1)
+    assert std.shape[0] == wide["metadata"]["obs_dim"] and (std[new] == 1).all()
+    path = tmp_path / TRAIN_STATE
+    torch.save(wide, path)
+    cfg = replace(tiny_cfg(iterations=3, obs=ObsCfg(lookahead=(3, 6))), anchor_decay=0.5)
+    resumed = Runner(cfg, library, TINY_EDGES, tmp_path)
+    resumed.load(path)  # the layout in the state is the env's: accepted
+    obs = resumed.env.get_observations()
+    keep = [i for i in range(obs["actor"].shape[1]) if not at <= i < at + 68]
+    narrow = obs.clone()
+    narrow["actor"] = obs["actor"][:, keep]
+    narrow["critic"] = obs["critic"][
+        :, keep + list(range(obs["actor"].shape[1], obs["critic"].shape[1]))
+    ]
+    with torch.no_grad():
+        a0, a1 = runner.alg.get_policy()(narrow), resumed.alg.get_policy()(obs)
+        v0, v1 = runner.alg.critic(narrow), resumed.alg.critic(obs)
+    assert torch.allclose(a0, a1, atol=1e-5) and torch.allclose(v0, v1, atol=1e-5)
+    assert not torch.allclose(obs["actor"][:, new], torch.zeros(())), "the lookahead is observed"
+    resumed.learn()  # one anchored iteration: the new columns learn and are not pulled back
+    w = resumed.alg.get_policy().state_dict()["mlp.0.weight"]
+    assert w[:, new].abs().sum() > 0 and not w.isnan().any()
+    resumed.close()
+
+
+def test_a_lookahead_must_extend_the_one_the_state_has(run):
+    state = load_checkpoint(run[1] / TRAIN_STATE)
+    wide = widen_inputs(state, (3,))
+    with pytest.raises(WidenError, match="must extend"):
+        widen_inputs(wide, (3,))
+    with pytest.raises(WidenError, match="must extend"):
+        widen_inputs(wide, (4, 3))
+    assert widen_inputs(wide, (3, 9))["metadata"]["obs_dim"] == wide["metadata"]["obs_dim"] + 34
