@@ -132,11 +132,14 @@ class TrajectoryPlayer:
         trajs = itertools.cycle([single_skill_trajectory(table, skill, int(b)) for b in starts])
         return cls(table, lambda rng: next(trajs), len(starts))
 
-    def _refresh(self, e: int) -> None:
-        tr, t = self._trajs[e], min(int(self.t[e]), int(self.length[e]) - 1)
+    def _target(self, e: int, steps: int = 0) -> tuple[int, int, float, np.ndarray]:
+        """Return env ``e``'s (frame, kappa, yaw, xy) ``steps`` on (clamped at its last step)."""
+        tr, t = self._trajs[e], min(int(self.t[e]) + steps, int(self.length[e]) - 1)
         seg = tr.segment[t]
-        self._frames[e], self._kappa[e] = tr.frames[t], tr.kappa[t]
-        self._yaw[e], self._xy[e] = tr.yaw[seg], tr.xy[seg]
+        return tr.frames[t], tr.kappa[t], tr.yaw[seg], tr.xy[seg]
+
+    def _refresh(self, e: int) -> None:
+        self._frames[e], self._kappa[e], self._yaw[e], self._xy[e] = self._target(e)
 
     def step(self) -> None:
         """Advance every env by one step (clamped at its last frame)."""
@@ -158,10 +161,8 @@ class TrajectoryPlayer:
         """Return the aligned targets ``steps`` steps on (clamped at each trajectory's end)."""
         frames, kappa = np.empty(self.num_envs, np.int64), np.empty(self.num_envs, np.int64)
         yaw, xy = np.empty(self.num_envs), np.empty((self.num_envs, 2))
-        for e, tr in enumerate(self._trajs):
-            t = min(int(self.t[e]) + steps, int(self.length[e]) - 1)
-            seg = tr.segment[t]
-            frames[e], kappa[e], yaw[e], xy[e] = tr.frames[t], tr.kappa[t], tr.yaw[seg], tr.xy[seg]
+        for e in range(self.num_envs):
+            frames[e], kappa[e], yaw[e], xy[e] = self._target(e, steps)
         return apply_planar(self.table.gather(frames, kappa), yaw, xy)
 
     def before_hop(self) -> np.ndarray:

@@ -85,23 +85,23 @@ class TrackPlayer:
     def current(self) -> ReferenceFrame:
         """Return the (1,) world-frame target at the cursor (cached until it moves)."""
         if self._ref is None:
-            tr, i = self.track, self.i
-            ref = self.table.gather(tr.frame[i : i + 1], tr.kappa[i : i + 1])
-            yaw, xy = tr.transform(i)
-            ref = apply_planar(ref, np.array([yaw]), xy[None])
+            ref = self._target(self.i)
             self._ref = hold_still(ref) if self.holding else ref
         return self._ref
+
+    def _target(self, i: int) -> ReferenceFrame:
+        """Return the (1,) world-frame target of track step ``i``."""
+        tr = self.track
+        ref = self.table.gather(tr.frame[i : i + 1], tr.kappa[i : i + 1])
+        yaw, xy = tr.transform(i)
+        return apply_planar(ref, np.array([yaw]), xy[None])
 
     def ahead(self, steps: int) -> ReferenceFrame:
         """Return the (1,) world-frame target ``steps`` advances on (clamped at the track's end).
 
         An entry buffer's first step is shown twice (``install``), so one advance fewer moves.
         """
-        tr = self.track
-        i = min(self.i + max(0, steps - int(self._skip)), tr.length - 1)
-        ref = self.table.gather(tr.frame[i : i + 1], tr.kappa[i : i + 1])
-        yaw, xy = tr.transform(i)
-        return apply_planar(ref, np.array([yaw]), xy[None])
+        return self._target(min(self.i + max(0, steps - int(self._skip)), self.track.length - 1))
 
     def describe(self, graph: SkillGraph) -> dict:
         """Return the cursor as plain data: graph node (-1: entry buffer), skill, frame, kappa."""

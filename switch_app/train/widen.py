@@ -88,6 +88,30 @@ def _into_corner(target: torch.Tensor, old: torch.Tensor) -> torch.Tensor:
     return target
 
 
+def _map_moments(state: dict, grow) -> dict:
+    """Return the state's optimiser with ``grow(net, key, moment)`` applied to Adam's moments.
+
+    The optimiser's parameter order is the actor's state dict, then the critic's, less the
+    observation normaliser's buffers (rsl_rl's PPO); a state whose moments do not line up
+    with that is refused.
+    """
+    params = [(net, k) for net in ("actor", "critic") for k in state[net] if _is_parameter(k)]
+    opt = {**state["optimizer"], "state": {}}
+    for i, moments in state["optimizer"]["state"].items():
+        net, key = params[int(i)]
+        if moments["exp_avg"].shape != state[net][key].shape:
+            raise WidenError(
+                f"optimizer entry {i}: moments of shape {tuple(moments['exp_avg'].shape)} do "
+                f"not match {net} '{key}' {tuple(state[net][key].shape)}"
+            )
+        opt["state"][i] = {
+            **moments,
+            "exp_avg": grow(net, key, moments["exp_avg"]),
+            "exp_avg_sq": grow(net, key, moments["exp_avg_sq"]),
+        }
+    return opt
+
+
 def _pad(old: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
     """Return ``like``'s shape with ``old`` in its leading corner and zeros elsewhere."""
     return _into_corner(torch.zeros_like(like), old)
@@ -98,9 +122,8 @@ def widen_state(
 ) -> dict:
     """Return a copy of a training state with wider actor and critic MLPs (see module doc).
 
-    The optimiser's parameter order is the actor's state dict, then the critic's, less the
-    observation normaliser's buffers (rsl_rl's PPO); a state whose moments do not line up
-    with that is refused.
+    A state whose optimiser moments do not line up with its networks is refused
+    (``_map_moments``).
     """
     gen = torch.Generator().manual_seed(seed)
     new = dict(state)
@@ -110,22 +133,7 @@ def widen_state(
         new["anchor"] = {
             k: _into_corner(new["actor"][k].clone(), v) for k, v in state["anchor"].items()
         }
-    params = [(net, k) for net in ("actor", "critic") for k in state[net] if _is_parameter(k)]
-    opt = {**state["optimizer"], "state": {}}
-    for i, moments in state["optimizer"]["state"].items():
-        net, key = params[int(i)]
-        if moments["exp_avg"].shape != state[net][key].shape:
-            raise WidenError(
-                f"optimizer entry {i}: moments of shape {tuple(moments['exp_avg'].shape)} do "
-                f"not match {net} '{key}' {tuple(state[net][key].shape)}"
-            )
-        target = new[net][key]
-        opt["state"][i] = {
-            **moments,
-            "exp_avg": _pad(moments["exp_avg"], target),
-            "exp_avg_sq": _pad(moments["exp_avg_sq"], target),
-        }
-    new["optimizer"] = opt
+    new["optimizer"] = _map_moments(state, lambda net, key, m: _pad(m, new[net][key]))
     new["config"] = _with_dims(state["config"], actor_dims, critic_dims)
     return new
 
@@ -185,18 +193,10 @@ def widen_inputs(state: dict, lookahead: tuple[int, ...]) -> dict:
             ),
         }
     if "optimizer" in state:
-        params = [(net, k) for net in ("actor", "critic") for k in state[net] if _is_parameter(k)]
-        opt = {**state["optimizer"], "state": {}}
-        for i, moments in state["optimizer"]["state"].items():
-            net, key = params[int(i)]
-            if key == "mlp.0.weight":
-                moments = {
-                    **moments,
-                    "exp_avg": _insert_columns(moments["exp_avg"], at, count, 0.0),
-                    "exp_avg_sq": _insert_columns(moments["exp_avg_sq"], at, count, 0.0),
-                }
-            opt["state"][i] = moments
-        new["optimizer"] = opt
+        new["optimizer"] = _map_moments(
+            state,
+            lambda net, key, m: _insert_columns(m, at, count, 0.0) if key == "mlp.0.weight" else m,
+        )
     new["metadata"] = {
         **meta,
         "obs_layout": plain(new_layout),
